@@ -1,0 +1,73 @@
+"""`uav-corridor`: the project's command line (also `python -m uav_corridor` and `./run ...`).
+
+Subcommands are registered in COMMANDS by module path and imported only when used, so that
+`--help` and `nodes` stay fast. A command module provides `add_arguments(parser)` and
+`run(args) -> int` (the exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Command:
+    name: str
+    module: str
+    summary: str
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command("nodes", "uav_corridor.cli.nodes_cmd", "list the node executables"),
+    Command("run", "uav_corridor.cli.run_cmd", "run one node like `ros2 run` (--ros-args ...)"),
+    Command("bench", "uav_corridor.cli.bench_cmd", "benchmarks that print figures"),
+)
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def _command_name(argv: list[str]) -> str | None:
+    for token in argv:
+        if not token.startswith("-"):
+            return token
+        if token in ("-h", "--help", "--version"):
+            return None
+    return None
+
+
+def build_parser(selected: str | None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uav-corridor",
+        description="Corridor flight for a small multirotor: ROS 2 nodes, tools and benchmarks.",
+    )
+    from uav_corridor import __version__
+
+    parser.add_argument("--version", action="version", version=f"uav-corridor {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        cmd_parser = sub.add_parser(command.name, help=command.summary,
+                                    description=command.summary)
+        if command.name == selected:
+            module = importlib.import_module(command.module)
+            module.add_arguments(cmd_parser)
+            cmd_parser.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(_command_name(argv))
+    args = parser.parse_args(argv)
+    try:
+        code = args._run(args)
+    except CliError as exc:
+        print(f"uav-corridor {args.command}: error: {exc}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code)

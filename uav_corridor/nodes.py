@@ -1,0 +1,48 @@
+"""The node executables of the package: one per role, each `ros2 run uav_corridor <name>`."""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node executable: its name (also the ROS node name) and what it does."""
+
+    name: str
+    summary: str
+
+    @property
+    def module(self) -> str:
+        return f"uav_corridor.ros.{self.name}"
+
+    @property
+    def built(self) -> bool:
+        return importlib.util.find_spec(self.module) is not None
+
+
+NODES: tuple[NodeSpec, ...] = (
+    NodeSpec("camera_node", "camera ingestion: V4L2, network stream, video file or images"),
+    NodeSpec("vanishing_point_node", "line segments, vanishing points and camera rotation"),
+    NodeSpec("corridor_pose_node", "principal corridor lines and lateral/vertical offset"),
+    NodeSpec("mocap_bridge", "Vicon UDP object stream -> per-object PoseStamped"),
+    NodeSpec("velocity_observer", "mocap pose -> position/velocity (observer or Kalman)"),
+    NodeSpec("position_controller", "200 Hz position control -> attitude/thrust command"),
+    NodeSpec("radio_bridge", "attitude/thrust command -> DSM2 or MAVLink radio link"),
+    NodeSpec("sim_node", "PyBullet vehicle, corridor and MOCA room behind real wire protocols"),
+    NodeSpec("bag_recorder", "record topics to MCAP (rosbag2 layout)"),
+    NodeSpec("bag_player", "play an MCAP bag back with its timing and /clock"),
+)
+
+
+class UnknownNodeError(LookupError):
+    """No node executable has that name."""
+
+
+def find_node(name: str) -> NodeSpec:
+    for spec in NODES:
+        if spec.name == name:
+            return spec
+    known = ", ".join(spec.name for spec in NODES)
+    raise UnknownNodeError(f"unknown node '{name}' (known: {known})")

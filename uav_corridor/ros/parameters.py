@@ -1,0 +1,88 @@
+"""Declare a node's parameters from its config dataclass (see uav_corridor.util.config)."""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from uav_corridor.util.config import check_ranges, param_meta
+
+ConfigT = TypeVar("ConfigT")
+
+_SCALAR_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+_ARRAY_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL_ARRAY,
+    int: ParameterType.PARAMETER_INTEGER_ARRAY,
+    float: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    str: ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def parameter_type(annotation: Any) -> int:
+    """The ROS parameter type of a config field annotation (scalars and tuple[x, ...])."""
+    if annotation in _SCALAR_TYPES:
+        return _SCALAR_TYPES[annotation]
+    if typing.get_origin(annotation) is tuple:
+        return _ARRAY_TYPES[typing.get_args(annotation)[0]]
+    raise TypeError(f"unsupported parameter annotation {annotation!r}")
+
+
+def descriptor(field: dataclasses.Field, ptype: int) -> ParameterDescriptor:
+    meta = param_meta(field)
+    text = meta["description"] + (f" [{meta['unit']}]" if meta["unit"] else "")
+    if meta["choices"]:
+        text += f" (one of: {', '.join(meta['choices'])})"
+    desc = ParameterDescriptor(name=field.name, type=ptype, description=text,
+                               read_only=meta["read_only"])
+    lo, hi = meta["min"], meta["max"]
+    if lo is not None or hi is not None:
+        if ptype == ParameterType.PARAMETER_DOUBLE:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(-1e300 if lo is None else lo),
+                to_value=float(1e300 if hi is None else hi), step=0.0)]
+        elif ptype == ParameterType.PARAMETER_INTEGER:
+            desc.integer_range = [IntegerRange(
+                from_value=int(-(2**62) if lo is None else lo),
+                to_value=int(2**62 if hi is None else hi), step=1)]
+    return desc
+
+
+def declare_config(node: Node, config_cls: type[ConfigT]) -> ConfigT:
+    """Declare one parameter per field, read them back, and build the (validated) config.
+
+    Raises ValueError (from the config's own checks) or rclpy's parameter exceptions when
+    a value is out of range or of the wrong type.
+    """
+    hints = typing.get_type_hints(config_cls)
+    values: dict[str, Any] = {}
+    for field in dataclasses.fields(config_cls):
+        ptype = parameter_type(hints[field.name])
+        default = field.default
+        if isinstance(default, tuple) and not default:
+            # rclpy types an empty list as BYTE_ARRAY: declare by type, unset means empty.
+            node.declare_parameter(field.name, Parameter.Type(ptype), descriptor(field, ptype))
+            param = node.get_parameter_or(field.name, None)
+            value = () if param is None or param.value is None else param.value
+        else:
+            node.declare_parameter(field.name, list(default) if isinstance(default, tuple)
+                                   else default, descriptor(field, ptype))
+            value = node.get_parameter(field.name).value
+        values[field.name] = tuple(value) if isinstance(value, (list, tuple)) else value
+    config = config_cls(**values)
+    check_ranges(config)
+    return config

@@ -1,0 +1,44 @@
+"""The named QoS profiles of the graph (docs/ARCHITECTURE.md lists which topic uses which)."""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+#: Camera images and camera_info: best effort, keep last 5 (rclpy's sensor-data profile).
+SENSOR_DATA: QoSProfile = qos_profile_sensor_data
+
+#: Mocap poses: best effort, depth 1; a late pose is worth less than the next one.
+MOCAP: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+#: Newest-only processing input (vision pipeline stages): best effort, depth 1.
+LATEST_ONLY: QoSProfile = MOCAP
+
+#: State estimates and vision results: reliable, keep last 10.
+STATE: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+#: Commands to the vehicle: reliable, depth 1 (only the newest command matters).
+COMMAND: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+#: Diagnostics: reliable, keep last 10 (as diagnostic_aggregator expects).
+DIAGNOSTICS: QoSProfile = STATE
+
+#: Latched configuration-like topics (late joiners get the last message).
+LATCHED: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: /clock publisher: reliable depth 1 (matches rclpy's best-effort time-source subscription
+#: and reliable subscribers alike).
+CLOCK: QoSProfile = COMMAND

@@ -1,0 +1,82 @@
+"""Helpers to spin nodes in-process with a deadline (tests, benchmarks, the demo)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import yaml
+from rclpy.executors import Executor
+from rclpy.parameter import Parameter
+
+
+def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float,
+               step_s: float = 0.01) -> bool:
+    """Spin `executor` until `predicate()` is true or the monotonic deadline passes.
+
+    Returns whether the predicate became true; never sleeps blindly.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if predicate():
+            return True
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return predicate()
+        executor.spin_once(timeout_sec=min(step_s, remaining))
+
+
+def spin_for(executor: Executor, duration_s: float, step_s: float = 0.01) -> None:
+    """Spin for a wall-clock duration (to let traffic settle when nothing can be awaited)."""
+    spin_until(executor, lambda: False, duration_s, step_s)
+
+
+def yaml_parameters(path: str | Path, node_name: str) -> list[Parameter]:
+    """The `<node_name>: ros__parameters:` block of a parameter file as rclpy Parameters."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    block = data.get(node_name) or data.get(f"/{node_name}") or data.get("/**") or {}
+    params = block.get("ros__parameters", {})
+    return [Parameter(name, value=value) for name, value in params.items()]
+
+
+class NodeProcess:
+    """One node as its own OS process (`python -m uav_corridor run NODE --ros-args ...`).
+
+    Output goes to a log file so a full pipe can never block the node; `stop()` sends
+    SIGINT (clean rclpy shutdown) and kills after a grace period.
+    """
+
+    def __init__(self, node: str, ros_args: Sequence[str] = (), env: dict[str, str] | None = None,
+                 log_dir: str | Path | None = None) -> None:
+        self.node = node
+        self.log_path = Path(log_dir or tempfile.mkdtemp(prefix="uav_corridor_")) / f"{node}.log"
+        cmd = [sys.executable, "-m", "uav_corridor", "run", node]
+        if ros_args:
+            cmd += ["--ros-args", *ros_args]
+        self._log = self.log_path.open("wb")
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env={**os.environ, **(env or {})})
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def stop(self, grace_s: float = 5.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(grace_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode

@@ -1,0 +1,1 @@
+"""Small pure helpers shared by the core and the nodes: config fields, health counters."""

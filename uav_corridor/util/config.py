@@ -1,0 +1,53 @@
+"""Config dataclass fields that carry their parameter description, range and unit.
+
+Node configs are frozen dataclasses whose fields are made with `param(...)`; the ROS layer
+(`uav_corridor.ros.parameters`) declares one ROS parameter per field from this metadata, and
+tests compare the fields with `config/<node>.yaml` so code and config cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+
+def param(default: Any, description: str, *, min: float | None = None,
+          max: float | None = None, choices: Sequence[str] | None = None,
+          unit: str = "", read_only: bool = False) -> Any:
+    """A dataclass field for a parameter: default, description, optional range and unit."""
+    meta = {"description": description, "min": min, "max": max,
+            "choices": tuple(choices) if choices else None, "unit": unit,
+            "read_only": read_only}
+    if isinstance(default, list):
+        default = tuple(default)
+    return dataclasses.field(default=default, metadata={"param": meta})
+
+
+def param_meta(field: dataclasses.Field) -> dict[str, Any]:
+    return field.metadata.get("param", {"description": "", "min": None, "max": None,
+                                        "choices": None, "unit": "", "read_only": False})
+
+
+def check_ranges(config: Any) -> None:
+    """Raise ValueError when a field is outside its declared range or choices."""
+    for field in dataclasses.fields(config):
+        meta = param_meta(field)
+        value = getattr(config, field.name)
+        if meta["choices"] is not None and value not in meta["choices"]:
+            raise ValueError(f"{field.name}={value!r} is not one of {list(meta['choices'])}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if meta["min"] is not None and value < meta["min"]:
+            raise ValueError(f"{field.name}={value} is below its minimum {meta['min']}")
+        if meta["max"] is not None and value > meta["max"]:
+            raise ValueError(f"{field.name}={value} is above its maximum {meta['max']}")
+
+
+def defaults(config_cls: type) -> dict[str, Any]:
+    """The default of every field, as plain YAML-able values (tuples become lists)."""
+    out: dict[str, Any] = {}
+    for field in dataclasses.fields(config_cls):
+        value = field.default
+        out[field.name] = list(value) if isinstance(value, tuple) else value
+    return out
