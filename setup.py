@@ -30,6 +30,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/graphs", glob("config/graphs/*.yaml")),
+        (f"share/{PACKAGE}/config/platforms", glob("config/platforms/*.yaml")),
         (f"share/{PACKAGE}/bags", glob("bags/*.mcap")),
     ],
     package_data={PACKAGE: ["py.typed"]},

@@ -15,7 +15,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from uav_corridor.util.config import check_ranges, param_meta
+from uav_corridor.util.config import check_ranges, is_config, param_meta
 
 ConfigT = TypeVar("ConfigT")
 
@@ -47,7 +47,7 @@ def descriptor(field: dataclasses.Field, ptype: int) -> ParameterDescriptor:
     text = meta["description"] + (f" [{meta['unit']}]" if meta["unit"] else "")
     if meta["choices"]:
         text += f" (one of: {', '.join(meta['choices'])})"
-    desc = ParameterDescriptor(name=field.name, type=ptype, description=text,
+    desc = ParameterDescriptor( type=ptype, description=text,
                                read_only=meta["read_only"])
     lo, hi = meta["min"], meta["max"]
     if lo is not None or hi is not None:
@@ -62,27 +62,33 @@ def descriptor(field: dataclasses.Field, ptype: int) -> ParameterDescriptor:
     return desc
 
 
-def declare_config(node: Node, config_cls: type[ConfigT]) -> ConfigT:
+def declare_config(node: Node, config_cls: type[ConfigT], prefix: str = "") -> ConfigT:
     """Declare one parameter per field, read them back, and build the (validated) config.
 
-    Raises ValueError (from the config's own checks) or rclpy's parameter exceptions when
-    a value is out of range or of the wrong type.
+    Nested config dataclasses become dotted parameter groups. Raises ValueError (from the
+    config's own checks) or rclpy's parameter exceptions when a value is out of range or of
+    the wrong type.
     """
     hints = typing.get_type_hints(config_cls)
     values: dict[str, Any] = {}
     for field in dataclasses.fields(config_cls):
+        name = f"{prefix}{field.name}"
+        if is_config(hints[field.name]):
+            values[field.name] = declare_config(node, hints[field.name], f"{name}.")
+            continue
         ptype = parameter_type(hints[field.name])
         default = field.default
         if isinstance(default, tuple) and not default:
             # rclpy types an empty list as BYTE_ARRAY: declare by type, unset means empty.
-            node.declare_parameter(field.name, Parameter.Type(ptype), descriptor(field, ptype))
-            param = node.get_parameter_or(field.name, None)
+            node.declare_parameter(name, Parameter.Type(ptype), descriptor(field, ptype))
+            param = node.get_parameter_or(name, None)
             value = () if param is None or param.value is None else param.value
         else:
-            node.declare_parameter(field.name, list(default) if isinstance(default, tuple)
+            node.declare_parameter(name, list(default) if isinstance(default, tuple)
                                    else default, descriptor(field, ptype))
-            value = node.get_parameter(field.name).value
+            value = node.get_parameter(name).value
         values[field.name] = tuple(value) if isinstance(value, (list, tuple)) else value
     config = config_cls(**values)
-    check_ranges(config)
+    if not prefix:
+        check_ranges(config)
     return config

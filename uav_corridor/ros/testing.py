@@ -15,6 +15,8 @@ import yaml
 from rclpy.executors import Executor
 from rclpy.parameter import Parameter
 
+from uav_corridor.util.config import flatten
+
 
 def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float,
                step_s: float = 0.01) -> bool:
@@ -41,7 +43,7 @@ def yaml_parameters(path: str | Path, node_name: str) -> list[Parameter]:
     """The `<node_name>: ros__parameters:` block of a parameter file as rclpy Parameters."""
     data = yaml.safe_load(Path(path).read_text()) or {}
     block = data.get(node_name) or data.get(f"/{node_name}") or data.get("/**") or {}
-    params = block.get("ros__parameters", {})
+    params = flatten(block.get("ros__parameters", {}))
     return [Parameter(name, value=value) for name, value in params.items()]
 
 

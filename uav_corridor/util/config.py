@@ -3,6 +3,8 @@
 Node configs are frozen dataclasses whose fields are made with `param(...)`; the ROS layer
 (`uav_corridor.ros.parameters`) declares one ROS parameter per field from this metadata, and
 tests compare the fields with `config/<node>.yaml` so code and config cannot drift apart.
+A field whose default is itself a config dataclass (`field(default_factory=Cls)`) becomes a
+group of dotted parameters (`ransac.threshold_px`), nested in the YAML.
 """
 
 from __future__ import annotations
@@ -29,11 +31,18 @@ def param_meta(field: dataclasses.Field) -> dict[str, Any]:
                                         "choices": None, "unit": "", "read_only": False})
 
 
+def is_config(cls: object) -> bool:
+    return isinstance(cls, type) and dataclasses.is_dataclass(cls)
+
+
 def check_ranges(config: Any) -> None:
     """Raise ValueError when a field is outside its declared range or choices."""
     for field in dataclasses.fields(config):
         meta = param_meta(field)
         value = getattr(config, field.name)
+        if dataclasses.is_dataclass(value):
+            check_ranges(value)
+            continue
         if meta["choices"] is not None and value not in meta["choices"]:
             raise ValueError(f"{field.name}={value!r} is not one of {list(meta['choices'])}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -45,9 +54,25 @@ def check_ranges(config: Any) -> None:
 
 
 def defaults(config_cls: type) -> dict[str, Any]:
-    """The default of every field, as plain YAML-able values (tuples become lists)."""
+    """The default of every field as plain YAML-able values (nested configs as mappings)."""
     out: dict[str, Any] = {}
+    instance = config_cls()
     for field in dataclasses.fields(config_cls):
-        value = field.default
-        out[field.name] = list(value) if isinstance(value, tuple) else value
+        value = getattr(instance, field.name)
+        if dataclasses.is_dataclass(value):
+            out[field.name] = defaults(type(value))
+        else:
+            out[field.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested parameter mappings -> dotted names, the way ROS 2 reads a params YAML."""
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = value
     return out

@@ -152,7 +152,8 @@ class CameraModel:
         return cls.from_camera_info_dict(data)
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(yaml.safe_dump(self.to_camera_info_dict(), sort_keys=False))
+        Path(path).write_text(yaml.safe_dump(self.to_camera_info_dict(), sort_keys=False,
+                                             default_flow_style=None))
 
 
 def _matrix(data: dict[str, Any], key: str, size: int) -> list[float]:
