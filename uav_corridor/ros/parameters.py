@@ -15,7 +15,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from uav_corridor.util.config import check_ranges, is_config, param_meta
+from uav_corridor.util.config import check_ranges, defaults, flatten, is_config, param_meta
 
 ConfigT = TypeVar("ConfigT")
 
@@ -92,3 +92,50 @@ def declare_config(node: Node, config_cls: type[ConfigT], prefix: str = "") -> C
     if not prefix:
         check_ranges(config)
     return config
+
+
+def field_types(config_cls: type, prefix: str = "") -> dict[str, int]:
+    """Dotted parameter name -> ROS parameter type for every field of a config tree."""
+    hints = typing.get_type_hints(config_cls)
+    out: dict[str, int] = {}
+    for field in dataclasses.fields(config_cls):
+        name = f"{prefix}{field.name}"
+        if is_config(hints[field.name]):
+            out.update(field_types(hints[field.name], f"{name}."))
+        else:
+            out[name] = parameter_type(hints[field.name])
+    return out
+
+
+def _field_defaults(config_cls: type, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in defaults(config_cls).items():
+        out.update(flatten({key: value}, prefix))
+    return out
+
+
+def typed_parameters(config_cls: type, values: dict[str, Any]) -> list[Parameter]:
+    """Dotted name -> value pairs as Parameters typed like the config's fields (ints given for
+    float fields become floats). Unknown names raise KeyError.
+
+    rclpy re-types parameter overrides from their value, which turns an empty list into a
+    BYTE_ARRAY; so an empty list is left out when it is the field's default anyway, and
+    rejected otherwise (pass it with --ros-args / a params file, where rcl types it).
+    """
+    types = field_types(config_cls)
+    field_defaults = _field_defaults(config_cls)
+    params = []
+    for name, value in values.items():
+        ptype = Parameter.Type(types[name])
+        if isinstance(value, (list, tuple)) and not value:
+            if field_defaults[name]:
+                raise ValueError(f"cannot override {name} with an empty list in-process")
+            continue
+        if ptype == Parameter.Type.DOUBLE:
+            value = float(value)
+        elif ptype == Parameter.Type.DOUBLE_ARRAY:
+            value = [float(v) for v in value]
+        elif isinstance(value, tuple):
+            value = list(value)
+        params.append(Parameter(name, ptype, value))
+    return params

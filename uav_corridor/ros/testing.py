@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import subprocess
@@ -10,11 +11,15 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 from rclpy.executors import Executor
 from rclpy.parameter import Parameter
 
+from uav_corridor.nodes import find_node
+from uav_corridor.paths import config_file
+from uav_corridor.ros.parameters import typed_parameters
 from uav_corridor.util.config import flatten
 
 
@@ -39,12 +44,26 @@ def spin_for(executor: Executor, duration_s: float, step_s: float = 0.01) -> Non
     spin_until(executor, lambda: False, duration_s, step_s)
 
 
-def yaml_parameters(path: str | Path, node_name: str) -> list[Parameter]:
-    """The `<node_name>: ros__parameters:` block of a parameter file as rclpy Parameters."""
+def yaml_parameters(path: str | Path, node_name: str,
+                    config_cls: type | None = None) -> list[Parameter]:
+    """The `<node_name>: ros__parameters:` block of a parameter file as rclpy Parameters,
+    typed by `config_cls` when given (needed for empty lists, which YAML leaves untyped)."""
     data = yaml.safe_load(Path(path).read_text()) or {}
     block = data.get(node_name) or data.get(f"/{node_name}") or data.get("/**") or {}
     params = flatten(block.get("ros__parameters", {}))
+    if config_cls is not None:
+        return typed_parameters(config_cls, params)
     return [Parameter(name, value=value) for name, value in params.items()]
+
+
+def node_parameters(node_name: str, **overrides: Any) -> list[Parameter]:
+    """A package node's parameters from config/<node>.yaml, with overrides (dotted names as
+    keyword arguments use `__` for `.`: `stream__latency_s=0.01`)."""
+    module = importlib.import_module(find_node(node_name).module)
+    values = flatten((yaml.safe_load(config_file(f"{node_name}.yaml").read_text())
+                      or {})[node_name]["ros__parameters"])
+    values.update({key.replace("__", "."): value for key, value in overrides.items()})
+    return typed_parameters(module.CONFIG, values)
 
 
 class NodeProcess:
