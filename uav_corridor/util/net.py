@@ -20,3 +20,15 @@ def free_tcp_port(host: str = LOOPBACK) -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((host, 0))
         return sock.getsockname()[1]
+
+
+def free_port(host: str = LOOPBACK) -> int:
+    """A port number free for both UDP and TCP on `host` right now."""
+    while True:
+        port = free_udp_port(host)
+        try:
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+                sock.bind((host, port))
+        except OSError:
+            continue
+        return port

@@ -1,0 +1,102 @@
+"""Message <-> core conversions: images, camera info, poses, odometry, commands."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, Image, Joy
+
+from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.estimation.types import PoseMeasurement, StateEstimate
+from uav_corridor.ros import conversions as conv
+from uav_corridor.vision.camera import CameraModel
+
+
+@pytest.mark.parametrize("t_s", [0.0, 1.5, 1797208228.402972114, 12.999999999])
+def test_stamp_round_trip(t_s: float) -> None:
+    stamp = conv.s_to_stamp(t_s)
+    assert 0 <= stamp.nanosec < 10**9
+    assert conv.stamp_to_s(stamp) == pytest.approx(t_s, abs=1e-9)
+
+
+@pytest.mark.parametrize("encoding, shape, dtype", [
+    ("bgr8", (4, 5, 3), np.uint8), ("mono8", (4, 5), np.uint8), ("rgba8", (2, 3, 4), np.uint8),
+    ("mono16", (3, 2), np.uint16)])
+def test_image_round_trip(encoding: str, shape: tuple[int, ...], dtype: type) -> None:
+    arr = np.arange(np.prod(shape), dtype=dtype).reshape(shape)
+    msg = conv.array_to_image(arr, encoding, conv.s_to_stamp(1.0), "cam")
+    assert (msg.height, msg.width, msg.header.frame_id) == (shape[0], shape[1], "cam")
+    np.testing.assert_array_equal(conv.image_to_array(msg), arr)
+
+
+def test_image_with_row_padding_and_big_endian_16_bit() -> None:
+    msg = Image(height=2, width=2, encoding="mono16", is_bigendian=1, step=6)
+    rows = [np.array([1, 513], ">u2").tobytes() + b"\0\0", np.array([2, 3], ">u2").tobytes()
+            + b"\0\0"]
+    msg.data = b"".join(rows)
+    np.testing.assert_array_equal(conv.image_to_array(msg), [[1, 513], [2, 3]])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(encoding="yuv422", height=2, width=2, step=4, data=bytes(8)), "unsupported"),
+    (dict(encoding="mono8", height=0, width=0, step=0, data=b""), "zero-size"),
+    (dict(encoding="bgr8", height=2, width=2, step=6, data=bytes(10)), "expected step"),
+    (dict(encoding="bgr8", height=2, width=2, step=4, data=bytes(8)), "step 4 <"),
+])
+def test_bad_images_raise_conversion_errors(kwargs: dict, match: str) -> None:
+    with pytest.raises(conv.MessageConversionError, match=match):
+        conv.image_to_array(Image(**kwargs))
+
+
+def test_camera_info_round_trip_and_rejects_uncalibrated() -> None:
+    model = CameraModel(200.0, 201.0, 159.5, 119.5, 320, 240, (0.1, -0.01, 0.0, 0.0, 0.0))
+    msg = conv.model_to_camera_info(model, conv.s_to_stamp(0.0), "cam")
+    assert conv.camera_info_to_model(msg) == model
+    with pytest.raises(conv.MessageConversionError, match="all zero"):
+        conv.camera_info_to_model(CameraInfo(width=320, height=240))
+
+
+def test_pose_round_trip_and_validation() -> None:
+    q = Rotation.from_euler("ZYX", [0.3, 0.1, -0.2]).as_quat()
+    m = PoseMeasurement(3.25, np.array([1.0, 2.0, 3.0]), q)
+    back = conv.pose_to_measurement(conv.measurement_to_pose(m, "world"))
+    assert back.stamp_s == pytest.approx(3.25)
+    np.testing.assert_allclose(back.position_m, m.position_m)
+    np.testing.assert_allclose(back.orientation_xyzw, q)
+    bad = PoseStamped()
+    bad.pose.orientation.w = 2.0
+    with pytest.raises(conv.MessageConversionError, match="norm"):
+        conv.pose_to_measurement(bad)
+    bad.pose.orientation.w = 1.0
+    bad.pose.position.x = math.nan
+    with pytest.raises(conv.MessageConversionError, match="non-finite"):
+        conv.pose_to_measurement(bad)
+
+
+def test_odometry_twist_is_in_the_child_frame_and_comes_back_in_the_world() -> None:
+    yaw_left = Rotation.from_euler("z", 90, degrees=True).as_quat()
+    est = StateEstimate(1.0, np.array([1.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), yaw_left,
+                        np.eye(3) * 1e-4, np.diag([1e-2, 2e-2, 3e-2]))
+    msg = conv.estimate_to_odometry(est, "world", "base_link")
+    # flying along world +x while facing world +y: the body sees the motion to its right
+    assert (msg.twist.twist.linear.x, msg.twist.twist.linear.y) == pytest.approx((0.0, -1.0))
+    assert msg.child_frame_id == "base_link"
+    back = conv.odometry_to_estimate(msg)
+    np.testing.assert_allclose(back.velocity_m_s, est.velocity_m_s, atol=1e-12)
+    np.testing.assert_allclose(back.velocity_cov, est.velocity_cov, atol=1e-12)
+
+
+def test_command_round_trip_and_validation() -> None:
+    cmd = AttitudeThrustCommand(2.5, 0.1, -0.05, 0.2, 0.55, True)
+    back = conv.joy_to_command(conv.command_to_joy(cmd))
+    assert back.armed and back.stamp_s == pytest.approx(2.5)
+    assert (back.roll_rad, back.pitch_rad, back.yaw_rate_rad_s, back.thrust) == pytest.approx(
+        (0.1, -0.05, 0.2, 0.55))
+    with pytest.raises(conv.MessageConversionError, match="4 axes"):
+        conv.joy_to_command(Joy(axes=[0.0], buttons=[1]))
+    with pytest.raises(conv.MessageConversionError, match="non-finite"):
+        conv.joy_to_command(Joy(axes=[0.0, math.inf, 0.0, 0.5], buttons=[0]))
