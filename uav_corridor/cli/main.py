@@ -23,6 +23,8 @@ class Command:
 COMMANDS: tuple[Command, ...] = (
     Command("nodes", "uav_corridor.cli.nodes_cmd", "list the node executables"),
     Command("run", "uav_corridor.cli.run_cmd", "run one node like `ros2 run` (--ros-args ...)"),
+    Command("up", "uav_corridor.cli.up_cmd",
+            "start a graph file's nodes, each its own process (like ros2 launch)"),
     Command("params", "uav_corridor.cli.params_cmd",
             "a node's parameters with descriptions (--write regenerates its config YAML)"),
     Command("bench", "uav_corridor.cli.bench_cmd", "benchmarks that print figures"),
