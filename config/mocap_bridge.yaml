@@ -17,6 +17,10 @@ mocap_bridge:
       latency_s: 0.0
       # silence after which the stream is reported stale [s] (range 0.001 .. 10.0)
       stale_timeout_s: 0.05
+      # how poses are stamped: receive (arrival time) or frame_clock (frame number on a clock fitted to the arrivals, free of network and scheduling jitter) (one of: receive, frame_clock)
+      stamp_mode: frame_clock
+      # the Vicon system's frame rate (frame_clock mode) [Hz] (range 1.0 .. 2000.0)
+      frame_rate_hz: 100.0
       # rotation Vicon world -> ROS world as roll, pitch, yaw (ZYX) [rad]
       world_from_vicon_rpy_rad: [0.0, 0.0, 0.0]
       # position of the Vicon origin in the ROS world [m]

@@ -89,3 +89,28 @@ def test_staleness() -> None:
                                          ("7dof", "_7dof")])
 def test_ros_name(name: str, token: str) -> None:
     assert ros_name(name) == token
+
+
+def test_frame_clock_stamps_are_free_of_arrival_jitter() -> None:
+    rng = np.random.default_rng(1)
+    stream = MocapStream(MocapStreamConfig(frame_rate_hz=100.0))
+    receive = 50.0 + np.arange(300) * 0.01 + rng.uniform(0.001, 0.008, 300)  # delay + jitter
+    stamps = [stream.ingest(datagram(1000 + i, UAV), "127.0.0.1", t)[0].measurement.stamp_s
+              for i, t in enumerate(receive)]
+    spacing = np.diff(stamps[100:])
+    assert np.abs(spacing - 0.01).max() < 2e-4
+    assert np.std(spacing) < 0.05 * np.std(np.diff(receive[100:]))  # arrivals jitter 2 ms
+    assert all(s <= r + 1e-9 for s, r in zip(stamps, receive, strict=True))
+    assert receive[-1] - stamps[-1] < 0.002  # the least-delayed arrival sets the offset
+
+
+def test_frame_clock_restarts_when_time_jumps() -> None:
+    stream = MocapStream()
+    first = stream.ingest(datagram(10, UAV), "127.0.0.1", 100.0)[0].measurement.stamp_s
+    later = stream.ingest(datagram(11, UAV), "127.0.0.1", 5.0)[0].measurement.stamp_s  # reset
+    assert first == pytest.approx(100.0) and later == pytest.approx(5.0)
+
+
+def test_receive_stamp_mode() -> None:
+    stream = MocapStream(MocapStreamConfig(stamp_mode="receive"))
+    assert stream.ingest(datagram(7, UAV), "127.0.0.1", 3.21)[0].measurement.stamp_s == 3.21

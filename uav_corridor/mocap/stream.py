@@ -35,6 +35,12 @@ class MocapStreamConfig:
                              min=0.0, max=1.0, unit="s")
     stale_timeout_s: float = param(0.05, "silence after which the stream is reported stale",
                                    min=0.001, max=10.0, unit="s")
+    stamp_mode: str = param("frame_clock", "how poses are stamped: receive (arrival time) or "
+                            "frame_clock (frame number on a clock fitted to the arrivals, "
+                            "free of network and scheduling jitter)",
+                            choices=("receive", "frame_clock"))
+    frame_rate_hz: float = param(100.0, "the Vicon system's frame rate (frame_clock mode)",
+                                 min=1.0, max=2000.0, unit="Hz")
     world_from_vicon_rpy_rad: tuple[float, ...] = param(
         (0.0, 0.0, 0.0), "rotation Vicon world -> ROS world as roll, pitch, yaw (ZYX)",
         unit="rad")
@@ -45,6 +51,41 @@ class MocapStreamConfig:
         if len(self.world_from_vicon_rpy_rad) != 3 or len(self.world_from_vicon_offset_m) != 3:
             raise ValueError(
                 "world_from_vicon_rpy_rad and world_from_vicon_offset_m need 3 values each")
+
+
+class FrameClock:
+    """Capture times from frame numbers: t = frame * period + offset.
+
+    The offset follows the least-delayed arrival: each frame it may creep up by
+    `drift_ppm` (so a clock drifting against ours is followed) and it drops at once to any
+    smaller (receive time - frame * period). So the stamps keep the mocap system's own frame
+    spacing instead of the jitter of the network, the receiving process and (under
+    use_sim_time) the granularity of /clock. Time going backwards or an offset jump of more
+    than `max_jump_s` (bag loop, sim reset, Tracker restart) starts over.
+    """
+
+    def __init__(self, period_s: float, drift_ppm: float = 200.0,
+                 max_jump_s: float = 0.5) -> None:
+        self.period_s = period_s
+        self.creep_s = period_s * drift_ppm * 1e-6
+        self.max_jump_s = max_jump_s
+        self._offset: float | None = None
+        self._last_frame: int | None = None
+
+    def reset(self) -> None:
+        self._offset = None
+        self._last_frame = None
+
+    def stamp(self, frame_number: int, receive_time_s: float) -> float:
+        nominal = frame_number * self.period_s
+        measured = receive_time_s - nominal
+        if self._offset is None or abs(measured - self._offset) > self.max_jump_s:
+            self._offset = measured
+        else:
+            frames = frame_number - (self._last_frame or frame_number)
+            self._offset = min(self._offset + max(frames, 0) * self.creep_s, measured)
+        self._last_frame = frame_number
+        return nominal + self._offset
 
 
 @dataclass(frozen=True)
@@ -77,6 +118,7 @@ class MocapStream:
         self.counters: collections.Counter = collections.Counter()
         self.objects: dict[str, ObjectStats] = {}
         self.interarrival_s = Window(1000)
+        self.frame_clock = FrameClock(1.0 / self.config.frame_rate_hz)
 
     def ingest(self, datagram: bytes, sender: str, receive_time_s: float) -> list[TrackedPose]:
         """Poses of the visible, wanted objects in one datagram (empty when it is dropped)."""
@@ -95,7 +137,7 @@ class MocapStream:
             self.interarrival_s.add(receive_time_s - self._last_receive_s)
         self._last_receive_s = receive_time_s
         self.counters["frames"] += 1
-        stamp_s = receive_time_s - self.config.latency_s
+        stamp_s = self._stamp(packet.frame_number, receive_time_s) - self.config.latency_s
         poses = []
         for obj in packet.objects:
             if self.config.object_names and obj.name not in self.config.object_names:
@@ -114,6 +156,11 @@ class MocapStream:
                 stamp_s, position, orientation.as_quat())))
         return poses
 
+    def _stamp(self, frame_number: int, receive_time_s: float) -> float:
+        if self.config.stamp_mode == "receive":
+            return receive_time_s
+        return self.frame_clock.stamp(frame_number, receive_time_s)
+
     def _accept_frame(self, frame_number: int) -> bool:
         last = self._last_frame
         if last is not None:
@@ -125,6 +172,7 @@ class MocapStream:
                     self.counters["out_of_order"] += 1
                     return False
                 self.counters["restart"] += 1
+                self.frame_clock.reset()
             elif frame_number > last + 1:
                 self.counters["missed_frames"] += frame_number - last - 1
         self._last_frame = frame_number
