@@ -49,8 +49,9 @@ def test_decode_reads_the_published_layout() -> None:
     assert not uav.occluded and wand.occluded
 
 
-def test_rotation_is_euler_xyz_rx_ry_rz() -> None:
-    angles = (0.3, -0.4, 1.1)
+@pytest.mark.parametrize("angles", [(0.3, -0.4, 1.1), (3.0, 1.4, -2.9), (0.0, 0.0, 0.0),
+                                    (-1.2, 0.7, 3.1)])
+def test_rotation_is_euler_xyz_rx_ry_rz(angles: tuple[float, float, float]) -> None:
     obj = vicon.ViconObject("b", (0.0, 0.0, 0.0), angles)
     from scipy.spatial.transform import Rotation
 

@@ -113,6 +113,8 @@ class MocapStream:
         self._world_from_vicon = Rotation.from_euler("ZYX",
                                                      self.config.world_from_vicon_rpy_rad[::-1])
         self._offset = np.asarray(self.config.world_from_vicon_offset_m, float)
+        self._identity = not any(self.config.world_from_vicon_rpy_rad) and not any(
+            self.config.world_from_vicon_offset_m)
         self._last_frame: int | None = None
         self._last_receive_s: float | None = None
         self.counters: collections.Counter = collections.Counter()
@@ -150,10 +152,12 @@ class MocapStream:
             stats.poses += 1
             stats.rate.tick(receive_time_s)
             stats.last_receive_s = receive_time_s
-            position = self._world_from_vicon.apply(obj.position_m) + self._offset
-            orientation = (self._world_from_vicon * Rotation.from_quat(obj.quaternion_xyzw()))
+            position, orientation = obj.position_m, obj.quaternion_xyzw()
+            if not self._identity:
+                position = self._world_from_vicon.apply(position) + self._offset
+                orientation = (self._world_from_vicon * Rotation.from_quat(orientation)).as_quat()
             poses.append(TrackedPose(obj.name, packet.frame_number, PoseMeasurement(
-                stamp_s, position, orientation.as_quat())))
+                stamp_s, position, orientation)))
         return poses
 
     def _stamp(self, frame_number: int, receive_time_s: float) -> float:
