@@ -69,6 +69,15 @@ def test_encode_matches_the_reference_layout_and_pads() -> None:
     assert vicon.decode(padded) == vicon.decode(data)
 
 
+@pytest.mark.parametrize("seed", range(20))
+def test_from_pose_matches_scipy_euler_xyz(seed: int) -> None:
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.random(random_state=seed)
+    obj = vicon.ViconObject.from_pose("b", (0.0, 0.0, 0.0), rot.as_quat())
+    np.testing.assert_allclose(obj.rotation_xyz_rad, rot.as_euler("XYZ"), atol=1e-9)
+
+
 def test_from_pose_round_trips() -> None:
     q = np.array([0.1, -0.3, 0.2, 0.9])
     q /= np.linalg.norm(q)

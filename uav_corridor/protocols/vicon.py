@@ -77,9 +77,26 @@ class ViconObject:
     @classmethod
     def from_pose(cls, name: str, position_m: Sequence[float],
                   quaternion_xyzw: Sequence[float]) -> ViconObject:
-        euler = Rotation.from_quat(np.asarray(quaternion_xyzw, float)).as_euler(EULER_ORDER)
-        return cls(name, tuple(float(v) * 1e3 for v in position_m),
-                   tuple(float(a) for a in euler))
+        """From a position (m) and a body -> world quaternion (x, y, z, w).
+
+        The Euler XYZ angles of R = Rx Ry Rz are read off the matrix entries in closed form
+        (ry = asin(R02), rx = atan2(-R12, R22), rz = atan2(-R01, R00)): the same as scipy's
+        `as_euler("XYZ")` away from gimbal lock (tested), and cheap enough for a 100 Hz sender.
+        """
+        x, y, z, w = (float(v) for v in quaternion_xyzw)
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        if not n > 0 or not math.isfinite(n):
+            raise ViconPacketError(f"invalid quaternion {tuple(quaternion_xyzw)}")
+        x, y, z, w = x / n, y / n, z / n, w / n
+        r00 = 1 - 2 * (y * y + z * z)
+        r01 = 2 * (x * y - z * w)
+        r02 = 2 * (x * z + y * w)
+        r12 = 2 * (y * z - x * w)
+        r22 = 1 - 2 * (x * x + y * y)
+        ry = math.asin(max(-1.0, min(1.0, r02)))
+        rx = math.atan2(-r12, r22)
+        rz = math.atan2(-r01, r00)
+        return cls(name, tuple(float(v) * 1e3 for v in position_m), (rx, ry, rz))
 
     @classmethod
     def occluded_object(cls, name: str) -> ViconObject:
