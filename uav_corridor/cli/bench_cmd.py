@@ -9,7 +9,20 @@ from __future__ import annotations
 import argparse
 import importlib
 
-BENCHES: dict[str, tuple[str, str]] = {}
+BENCHES: dict[str, tuple[str, str]] = {
+    "estimation": ("uav_corridor.estimation.bench",
+                   "mocap datagram -> odometry: processing, end-to-end latency, accuracy"),
+    "graph": ("uav_corridor.ros.bench_graph",
+              "vision graph as 3 processes: image stamp -> pose latency at 30/60 Hz"),
+    "control": ("uav_corridor.control.bench",
+                "controller tick, 200 Hz timer jitter, odometry -> radio frame latency"),
+    "bag": ("uav_corridor.bag.bench",
+            "record 30 Hz images + 100 Hz poses, replay timing at rate 1, rate-0 replay speed"),
+    "sim": ("uav_corridor.sim.bench",
+            "physics and simulator step times, real-time factor with/without the camera"),
+    "vision": ("uav_corridor.vision.bench",
+               "corridor vision per frame vs line detection alone (320x240, 640x480)"),
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

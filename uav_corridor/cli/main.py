@@ -28,6 +28,13 @@ COMMANDS: tuple[Command, ...] = (
     Command("params", "uav_corridor.cli.params_cmd",
             "a node's parameters with descriptions (--write regenerates its config YAML)"),
     Command("bench", "uav_corridor.cli.bench_cmd", "benchmarks that print figures"),
+    Command("estimate", "uav_corridor.vision.cli",
+            "corridor rotation and offsets of images or a bag's image topic"),
+    Command("validate", "uav_corridor.vision.cli",
+            "vision accuracy: synthetic sweeps (markdown, plots) or York Urban scores"),
+    Command("bag", "uav_corridor.bag.cli", "record, play and inspect MCAP bags (like ros2 bag)"),
+    Command("replay-mocap", "uav_corridor.cli.replay_mocap_cmd",
+            "play recorded Vicon poses (EuRoC CSV) as a live Vicon UDP stream"),
 )
 
 

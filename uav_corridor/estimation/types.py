@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
+
+
+class EstimationError(ValueError):
+    """Base of the estimation core's errors."""
+
+
+class InvalidMeasurementError(EstimationError):
+    """A measurement with NaN/inf values or values outside what is physically possible."""
+
+
+class EstimatorConfigError(EstimationError):
+    """A configuration the estimator cannot run with (bad poles, unsupported combination)."""
 
 
 @dataclass(frozen=True)
@@ -14,6 +27,18 @@ class PoseMeasurement:
     stamp_s: float
     position_m: np.ndarray  # (3,) world frame
     orientation_xyzw: np.ndarray  # (4,) unit quaternion, body -> world
+
+
+@dataclass(frozen=True)
+class CorridorOffsetMeasurement:
+    """Normalised corridor offsets from vision at the image's capture time `stamp_s`.
+
+    y_r = y / (width/2), z_r = z / (height/2) in the corridor frame (uav_corridor.corridor).
+    """
+
+    stamp_s: float
+    y_r: float
+    z_r: float
 
 
 @dataclass(frozen=True)
@@ -27,3 +52,28 @@ class StateEstimate:
     position_cov: np.ndarray  # (3, 3) m^2
     velocity_cov: np.ndarray  # (3, 3) (m/s)^2
     acceleration_m_s2: np.ndarray | None = None
+
+
+class Event(enum.Enum):
+    """What one measurement did to the estimator (the node counts these in /diagnostics)."""
+
+    INITIALISED = "initialised"  # first measurement: state set from it
+    UPDATED = "updated"  # predicted to its stamp and corrected by it
+    DUPLICATE = "duplicate"  # same stamp as the last one: dropped
+    OUT_OF_ORDER = "out_of_order"  # slightly older than the last one: dropped
+    RESET_TIME_BACKWARDS = "reset_time_backwards"  # much older (bag loop, sim reset): restart
+    REINITIALISED_GAP = "reinitialised_gap"  # after a gap longer than max_gap_s: restart
+    REJECTED_JUMP = "rejected_jump"  # innovation beyond the gate: dropped
+    REINITIALISED_JUMP = "reinitialised_jump"  # too many jumps in a row: restart at it
+    VISION_FUSED = "vision_fused"  # corridor offsets incorporated
+    VISION_REJECTED = "vision_rejected"  # offsets beyond the gate
+    VISION_STALE = "vision_stale"  # offsets older than max_age_s, or before any pose
+
+
+@dataclass(frozen=True)
+class Step:
+    """The outcome of one measurement: the event and, when the estimate advanced to the
+    measurement's stamp, the new estimate (to publish, stamped with that measurement)."""
+
+    event: Event
+    estimate: StateEstimate | None = None

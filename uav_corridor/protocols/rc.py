@@ -17,33 +17,50 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.util.config import param
 
 
 @dataclass(frozen=True)
 class StickMapping:
-    """Channel assignment and endpoints, as a transmitter module is set up."""
+    """Channel assignment and endpoints, as a transmitter module is set up.
 
-    throttle_channel: int = 0
-    aileron_channel: int = 1
-    elevator_channel: int = 2
-    rudder_channel: int = 3
-    arm_channel: int = 4
-    low_us: float = 1100.0
-    centre_us: float = 1500.0
-    high_us: float = 1900.0
-    max_tilt_rad: float = 0.5
-    max_yaw_rate_rad_s: float = 3.0
-    arm_threshold_us: float = 1700.0
+    Fields are `param(...)` fields so that a node can declare them as a parameter group.
+    """
+
+    throttle_channel: int = param(0, "channel of the throttle (collective thrust)", min=0,
+                                  max=15)
+    aileron_channel: int = param(1, "channel of the aileron stick (roll angle)", min=0, max=15)
+    elevator_channel: int = param(2, "channel of the elevator stick (pitch angle)", min=0,
+                                  max=15)
+    rudder_channel: int = param(3, "channel of the rudder stick (yaw rate)", min=0, max=15)
+    arm_channel: int = param(4, "channel of the arm switch (gear)", min=0, max=15)
+    low_us: float = param(1100.0, "stick endpoint low (throttle 0, full left/down)",
+                          min=800.0, max=2200.0, unit="us")
+    centre_us: float = param(1500.0, "stick centre", min=800.0, max=2200.0, unit="us")
+    high_us: float = param(1900.0, "stick endpoint high (full throttle, full right/up)",
+                           min=800.0, max=2200.0, unit="us")
+    max_tilt_rad: float = param(0.5, "roll/pitch angle at full stick deflection", min=0.01,
+                                max=1.5, unit="rad")
+    max_yaw_rate_rad_s: float = param(3.0, "yaw rate at full rudder", min=0.01, max=20.0,
+                                      unit="rad/s")
+    arm_threshold_us: float = param(1700.0, "arm channel above this = armed", min=800.0,
+                                    max=2200.0, unit="us")
 
     def __post_init__(self) -> None:
         if not self.low_us < self.centre_us < self.high_us:
             raise ValueError("endpoints must satisfy low_us < centre_us < high_us")
-        channels = (self.throttle_channel, self.aileron_channel, self.elevator_channel,
-                    self.rudder_channel, self.arm_channel)
+        channels = self.channels
         if len(set(channels)) != len(channels):
             raise ValueError(f"channel assignment has duplicates: {channels}")
         if self.max_tilt_rad <= 0 or self.max_yaw_rate_rad_s <= 0:
             raise ValueError("max_tilt_rad and max_yaw_rate_rad_s must be positive")
+        if not self.centre_us < self.arm_threshold_us <= self.high_us:
+            raise ValueError("arm_threshold_us must lie between centre_us and high_us")
+
+    @property
+    def channels(self) -> tuple[int, int, int, int, int]:
+        return (self.throttle_channel, self.aileron_channel, self.elevator_channel,
+                self.rudder_channel, self.arm_channel)
 
     def _stick_us(self, s: float) -> float:
         s = max(-1.0, min(1.0, s))
@@ -71,9 +88,7 @@ class StickMapping:
 
     def us_to_command(self, us: Mapping[int, float], stamp_s: float) -> AttitudeThrustCommand:
         """Decode pulse widths; missing channels raise KeyError, non-finite ValueError."""
-        values = [us[c] for c in (self.throttle_channel, self.aileron_channel,
-                                  self.elevator_channel, self.rudder_channel,
-                                  self.arm_channel)]
+        values = [us[c] for c in self.channels]
         if not all(math.isfinite(v) for v in values):
             raise ValueError("non-finite channel value")
         throttle, aileron, elevator, rudder, arm = values

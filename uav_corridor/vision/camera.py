@@ -81,6 +81,16 @@ class CameraModel:
         return np.column_stack((self.fx * pts[:, 0] / z + self.cx,
                                 self.fy * pts[:, 1] / z + self.cy))
 
+    def normalise(self, pixels: np.ndarray) -> np.ndarray:
+        """Nx2 undistorted pixels -> Nx2 points on the z = 1 plane of the optical frame."""
+        pts = np.asarray(pixels, float).reshape(-1, 2)
+        return np.column_stack(((pts[:, 0] - self.cx) / self.fx, (pts[:, 1] - self.cy) / self.fy))
+
+    def denormalise(self, points: np.ndarray) -> np.ndarray:
+        """Nx2 points on the z = 1 plane of the optical frame -> Nx2 undistorted pixels."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        return np.column_stack((pts[:, 0] * self.fx + self.cx, pts[:, 1] * self.fy + self.cy))
+
     def undistort_pixels(self, pixels: np.ndarray) -> np.ndarray:
         """Nx2 distorted pixels -> Nx2 ideal (undistorted) pixels with the same K."""
         pts = np.asarray(pixels, float).reshape(-1, 2)

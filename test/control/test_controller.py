@@ -1,0 +1,228 @@
+"""The position controller core: phases, references, failsafes, and closed loops on a small
+vehicle model (test/control/plant.py) for both laws."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from uav_corridor.control.controller import (
+    ControllerConfig,
+    Phase,
+    PositionController,
+    State,
+    StateError,
+    VehicleConfig,
+)
+from uav_corridor.corridor import CorridorGeometry
+
+from .plant import Plant
+
+DT = 0.005  # 200 Hz
+MASS, MAX_THRUST = 0.5, 12.0
+
+
+def make(law: str = "pid", **mission) -> PositionController:
+    cfg = ControllerConfig(law=law, vehicle=VehicleConfig(MASS, MAX_THRUST))
+    if mission:
+        cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, **mission))
+    return PositionController(cfg, CorridorGeometry())
+
+
+class Flight:
+    """Controller + plant at 200 Hz with mocap-rate (100 Hz) odometry."""
+
+    def __init__(self, ctrl: PositionController, plant: Plant) -> None:
+        self.ctrl, self.plant, self.t, self.k = ctrl, plant, 0.0, 0
+        self.log: list[tuple[float, str, np.ndarray, tuple | None]] = []
+        self.odometry = True
+
+    def run(self, duration_s: float) -> None:
+        for _ in range(round(duration_s / DT)):
+            if self.odometry and self.k % 2 == 0:
+                self.ctrl.update_state(self.plant.state(self.t))
+            r = self.ctrl.tick(self.t)
+            assert r.command.is_finite()
+            self.plant.step(r.command, DT)
+            self.k += 1
+            self.t = self.k * DT
+            self.log.append((self.t, r.phase.value, self.plant.p.copy(),
+                             r.setpoint.position_m if r.setpoint else None))
+
+    def rms_to(self, point, t_from: float) -> float:
+        e = [p - np.asarray(point) for t, _, p, _ in self.log if t >= t_from]
+        return float(np.sqrt(np.mean(np.sum(np.square(e), axis=1))))
+
+
+def airborne(law: str = "pid", mass_error: float = 1.0) -> Flight:
+    f = Flight(make(law), Plant(MASS * mass_error, MAX_THRUST, position_m=(0.5, -0.3, 0.0)))
+    f.run(0.05)
+    assert f.ctrl.arm(True, f.t).ok
+    assert f.ctrl.takeoff(f.t).ok and f.ctrl.phase is Phase.TAKEOFF
+    f.run(6.0)
+    assert f.ctrl.phase is Phase.HOVER
+    return f
+
+
+@pytest.mark.parametrize("law", ["pid", "sliding_mode"])
+@pytest.mark.parametrize("mass_error", [1.0, 1.15])
+def test_takeoff_and_hover(law: str, mass_error: float) -> None:
+    f = airborne(law, mass_error)
+    f.run(10.0)
+    assert f.rms_to((0.5, -0.3, 1.0), f.t - 10.0) < 0.03
+
+
+@pytest.mark.parametrize("law", ["pid", "sliding_mode"])
+def test_waypoints_then_land(law: str) -> None:
+    f = airborne(law)
+    wps = [(1.5, -0.3, 1.0), (1.5, 0.7, 1.5), (0.5, 0.7, 1.2)]
+    assert f.ctrl.follow_path(wps, f.t).ok
+    visited = set()
+    for _ in range(40):
+        f.run(0.5)
+        visited |= {i for i, w in enumerate(wps)
+                    if np.linalg.norm(f.plant.p - w) < 0.05}
+        if f.ctrl.phase is Phase.HOVER:
+            break
+    assert visited == {0, 1, 2}
+    tracking = [np.linalg.norm(p - sp) for _, ph, p, sp in f.log if ph == "waypoints"]
+    assert max(tracking) < 0.1
+    assert f.ctrl.land(f.t).ok
+    f.run(8.0)
+    assert f.ctrl.phase is Phase.DISARMED
+    assert f.plant.p[2] == 0.0 and f.log[-1][1] == "disarmed"
+
+
+def test_goal_and_corridor() -> None:
+    f = airborne()
+    assert f.ctrl.goto((3.0, 0.5, 1.25), math.pi / 4, f.t).ok
+    f.run(8.0)
+    assert np.linalg.norm(f.plant.p - (3.0, 0.5, 1.25)) < 0.03
+    assert f.plant.yaw == pytest.approx(math.pi / 4, abs=0.02)
+    assert f.ctrl.follow_corridor(f.t).ok and f.ctrl.phase is Phase.CORRIDOR
+    f.run(3.0)
+    # vision says we are 0.2 half-widths left of the centre line: the controller steers by it
+    f.ctrl.update_corridor_offset(0.2, 0.0, f.t)
+    p_before = f.plant.p.copy()
+    for _ in range(40):
+        f.ctrl.update_corridor_offset(0.2, 0.0, f.t)
+        f.run(0.01)
+    assert f.plant.p[1] < p_before[1] - 1e-3  # pushed right by the vision offset
+    f.run(40.0)
+    assert f.ctrl.phase is Phase.HOVER
+    assert f.plant.p[0] == pytest.approx(4.0 + 12.0 - 1.0, abs=0.05)
+    assert abs(f.plant.yaw) < 0.02
+
+
+def test_stale_odometry_failsafe_hold_descend_disarm() -> None:
+    f = airborne()
+    f.odometry = False
+    t_loss = f.t
+    f.run(0.2)
+    assert f.ctrl.phase is Phase.FAILSAFE
+    t_start = f.ctrl.failsafe_start_s
+    assert t_start - t_loss == pytest.approx(f.ctrl.config.failsafe.odometry_timeout_s,
+                                             abs=2 * DT)
+    hover = f.ctrl.hover_thrust
+    cmds = []
+    for _ in range(int(9.0 / DT)):
+        r = f.ctrl.tick(f.t)
+        cmds.append((f.t - t_start, r.command))
+        f.plant.step(r.command, DT)
+        f.k += 1
+        f.t = f.k * DT
+    fs = f.ctrl.config.failsafe
+    hold = [c for t, c in cmds if t < fs.hold_s]
+    assert all(c.roll_rad == c.pitch_rad == c.yaw_rate_rad_s == 0.0 for c in hold)
+    assert hold[0].thrust == pytest.approx(hover, rel=1e-6)
+    descend = [c for t, c in cmds if fs.hold_s + 0.2 < t < fs.disarm_after_s - 0.2]
+    assert all(c.armed and c.thrust < hold[0].thrust for c in descend)
+    assert f.ctrl.phase is Phase.DISARMED and not cmds[-1][1].armed
+
+
+def test_failsafe_recovers_when_odometry_returns() -> None:
+    f = airborne()
+    f.odometry = False
+    f.run(1.5)  # longer than the level hold: the vehicle has started to descend
+    assert f.ctrl.phase is Phase.FAILSAFE
+    f.odometry = True
+    f.run(0.02)
+    assert f.ctrl.phase is Phase.HOVER
+    z_back = f.plant.p[2]
+    f.run(5.0)
+    assert abs(f.plant.v).max() < 0.05
+    assert f.plant.p[2] == pytest.approx(z_back, abs=0.05)  # hovers where it came back
+
+
+def test_short_dropout_resumes_the_takeoff() -> None:
+    f = Flight(make(), Plant(MASS, MAX_THRUST))
+    f.run(0.05)
+    f.ctrl.arm(True, f.t)
+    f.ctrl.takeoff(f.t)
+    f.run(1.0)
+    f.odometry = False
+    f.run(0.3)
+    assert f.ctrl.phase is Phase.FAILSAFE
+    f.odometry = True
+    f.run(0.02)
+    assert f.ctrl.phase is Phase.TAKEOFF  # the dropout is over: carry on climbing
+    f.run(6.0)
+    assert f.ctrl.phase is Phase.HOVER and f.plant.p[2] == pytest.approx(1.0, abs=0.03)
+
+
+def test_non_finite_inputs_are_refused() -> None:
+    with pytest.raises(StateError, match="non-finite"):
+        State.from_arrays(0.0, (0, math.nan, 0), (0, 0, 0), (0, 0, 0, 1))
+    ctrl = make()
+    with pytest.raises(StateError, match="not finite"):
+        ctrl.update_corridor_offset(math.inf, 0.0, 0.0)
+
+
+def test_non_finite_command_gives_the_safe_command() -> None:
+    f = airborne()
+    f.ctrl.law.integral[2] = math.nan  # a corrupted internal state
+    r = f.ctrl.tick(f.t)
+    assert r.command.is_finite() and r.phase is Phase.FAILSAFE
+    assert r.command.roll_rad == 0.0 and r.command.armed
+
+
+@pytest.mark.parametrize(("action", "phase_needed"), [
+    ("takeoff", "arm first"), ("follow_corridor", "phase is disarmed"),
+    ("land", "phase is disarmed"),
+])
+def test_requests_refused_in_the_wrong_phase(action: str, phase_needed: str) -> None:
+    ctrl = make()
+    reply = getattr(ctrl, action)(0.0)
+    assert not reply.ok and phase_needed in reply.message
+
+
+def test_takeoff_waits_at_idle_after_arming() -> None:
+    ctrl = make()
+    ctrl.update_state(State.from_arrays(1.0, (0, 0, 0), (0, 0, 0), (0, 0, 0, 1)))
+    ctrl.arm(True, 1.0)
+    reply = ctrl.takeoff(1.05)
+    assert reply.ok and "in 0.45 s (arming)" in reply.message
+    assert ctrl.tick(1.2).command.thrust == 0.0  # the FC arms only at low throttle
+    assert ctrl.tick(1.45).command.armed
+    ctrl.update_state(State.from_arrays(1.5, (0, 0, 0), (0, 0, 0), (0, 0, 0, 1)))
+    assert ctrl.tick(1.55).command.thrust > 0.3  # climbing
+
+
+def test_arming_needs_fresh_odometry() -> None:
+    ctrl = make()
+    assert "no fresh odometry" in ctrl.arm(True, 0.0).message
+    ctrl.update_state(State.from_arrays(1.0, (0, 0, 0), (0, 0, 0), (0, 0, 0, 1)))
+    assert not ctrl.arm(True, 1.5).ok  # 0.5 s old
+    assert ctrl.arm(True, 1.05).ok and ctrl.phase is Phase.IDLE
+    r = ctrl.tick(1.06)
+    assert r.command.armed and r.command.thrust == 0.0 and r.command.stamp_s == 1.0
+    assert ctrl.arm(False, 1.07).ok and not ctrl.tick(1.08).command.armed
+
+
+def test_impossible_vehicle_is_rejected() -> None:
+    cfg = ControllerConfig(vehicle=VehicleConfig(mass_kg=2.0, max_thrust_n=15.0))
+    with pytest.raises(ValueError, match="cannot lift"):
+        PositionController(cfg, CorridorGeometry())

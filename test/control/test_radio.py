@@ -1,0 +1,72 @@
+"""The radio policy: failsafe from start-up and on silence, clamps, slew limits, DSM frames."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from uav_corridor.control.command import AttitudeThrustCommand, NonFiniteCommandError
+from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits
+from uav_corridor.protocols import dsm
+from uav_corridor.protocols.rc import StickMapping
+
+STICKS = StickMapping()
+
+
+def core(**limits) -> RadioCore:
+    return RadioCore(STICKS, RadioLimits(**limits), channel_count=7)
+
+
+def test_failsafe_from_start_and_after_silence() -> None:
+    c = core(failsafe_thrust=0.2)
+    out = c.output(0.0)
+    assert out.failsafe and out.reason == "no command yet"
+    assert out.channels_us[STICKS.arm_channel] == STICKS.low_us
+    assert out.command.thrust == pytest.approx(0.2)
+    c.accept(AttitudeThrustCommand(1.0, 0.1, 0.0, 0.0, 0.5, True), 1.0)
+    assert not c.output(1.05).failsafe
+    late = c.output(1.2)
+    assert late.failsafe and "silent" in late.reason
+    assert late.channels_us[5] == late.channels_us[6] == STICKS.centre_us  # aux channels
+
+
+def test_non_finite_command_keeps_the_previous_one() -> None:
+    c = core()
+    good = AttitudeThrustCommand(0.0, 0.1, 0.0, 0.0, 0.5, True)
+    c.accept(good, 0.0)
+    with pytest.raises(NonFiniteCommandError):
+        c.accept(AttitudeThrustCommand(0.0, math.nan, 0.0, 0.0, 0.5, True), 0.01)
+    assert c.output(0.02).command.roll_rad == pytest.approx(0.1, abs=1e-3)
+
+
+def test_slew_limit_and_clamp() -> None:
+    c = core(stick_slew_us_per_s=1000.0, throttle_slew_us_per_s=2000.0)
+    c.output(0.0)
+    c.accept(AttitudeThrustCommand(0.0, 5.0, 0.0, 0.0, 1.0, True), 0.0)
+    out = c.output(0.1)
+    assert out.channels_us[STICKS.aileron_channel] == pytest.approx(STICKS.centre_us + 100)
+    assert out.channels_us[STICKS.throttle_channel] == pytest.approx(STICKS.low_us + 200)
+    assert out.channels_us[STICKS.arm_channel] == STICKS.high_us  # never slewed
+    for k in range(2, 30):
+        c.accept(AttitudeThrustCommand(0.1 * k, 5.0, 0.0, 0.0, 1.0, True), 0.1 * k)
+        out = c.output(0.1 * k)
+    assert out.channels_us[STICKS.aileron_channel] == STICKS.high_us  # clamped at endpoint
+    assert out.command.roll_rad == pytest.approx(STICKS.max_tilt_rad)
+
+
+def test_channel_count_must_cover_the_mapping() -> None:
+    with pytest.raises(ValueError, match="does not cover"):
+        RadioCore(STICKS, RadioLimits(), channel_count=4)
+
+
+@pytest.mark.parametrize("fmt", [dsm.DsmFormat.DSM2_1024_22MS, dsm.DsmFormat.DSM2_2048_11MS])
+def test_dsm_encoder_alternates_frame_pairs(fmt: dsm.DsmFormat) -> None:
+    enc = DsmEncoder(fmt, dsm.PX4)
+    us = {ch: 1100.0 + 50 * ch for ch in range(10)}
+    a, b, c = (enc.next_frame(us) for _ in range(3))
+    assert a == c and a != b
+    got = {**dsm.decode_frame(a, fmt.bits).channels, **dsm.decode_frame(b, fmt.bits).channels}
+    assert got == enc.counts(us)
+    for ch, count in got.items():
+        assert abs(dsm.PX4.to_us(count, fmt.bits) - us[ch]) <= 1.2

@@ -1,0 +1,156 @@
+"""position_controller in-process: services, commands, the latched phase, the stale-odometry
+failsafe through ROS, bad inputs, timing on /diagnostics."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+from std_msgs.msg import String
+from std_srvs.srv import SetBool, Trigger
+
+from uav_corridor.estimation.types import StateEstimate
+from uav_corridor.ros import qos, topics
+from uav_corridor.ros.conversions import estimate_to_odometry, joy_to_command
+from uav_corridor.ros.position_controller import PositionControllerNode, resolve_vehicle
+from uav_corridor.ros.testing import node_parameters
+
+
+class Harness:
+    def __init__(self, ros_context: Any, executor: Any, spin_until: Any, **overrides: Any
+                 ) -> None:
+        self.ctrl = PositionControllerNode(
+            context=ros_context, parameter_overrides=node_parameters("position_controller",
+                                                                     **overrides))
+        self.node = Node("test_mission", context=ros_context)
+        executor.add_node(self.ctrl)
+        executor.add_node(self.node)
+        self.spin_until = spin_until
+        self.commands: list[Joy] = []
+        self.phases: list[str] = []
+        self.node.create_subscription(Joy, topics.COMMAND, self.commands.append, qos.COMMAND)
+        self.node.create_subscription(String, topics.CONTROLLER_PHASE,
+                                      lambda m: self.phases.append(m.data), qos.LATCHED)
+        self.odom = self.node.create_publisher(Odometry, topics.ODOMETRY, qos.STATE)
+        self.goal = self.node.create_publisher(PoseStamped, topics.GOAL, qos.STATE)
+        self.path = self.node.create_publisher(Path, topics.PATH, qos.STATE)
+
+    def now_s(self) -> float:
+        return self.ctrl.get_clock().now().nanoseconds * 1e-9
+
+    def publish_odometry(self, z: float = 0.0, bad: bool = False) -> None:
+        est = StateEstimate(self.now_s(), np.array([0.0, 0.0, np.nan if bad else z]),
+                            np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.eye(3) * 1e-6,
+                            np.eye(3) * 1e-4)
+        self.odom.publish(estimate_to_odometry(est, "world", "base_link"))
+
+    def spin_with_odometry(self, predicate: Any, timeout_s: float = 5.0) -> bool:
+        def step() -> bool:
+            self.publish_odometry()
+            return predicate()
+        return self.spin_until(step, timeout_s)
+
+    def call(self, srv_type: Any, name: str, request: Any) -> Any:
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(request)
+        assert self.spin_with_odometry(future.done)
+        return future.result()
+
+
+@pytest.fixture
+def h(ros_context: Any, executor: Any, spin_until: Any) -> Harness:
+    return Harness(ros_context, executor, spin_until, mission__arm_settle_s=1.0)
+
+
+def test_arm_takeoff_commands_and_phase(h: Harness) -> None:
+    assert h.spin_until(lambda: h.phases == ["disarmed"], 5.0)  # latched initial phase
+    assert h.spin_until(lambda: len(h.commands) > 5, 5.0)
+    assert not joy_to_command(h.commands[-1]).armed
+    refused = h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
+    assert not refused.success and "arm first" in refused.message
+    assert h.call(SetBool, topics.SRV_ARM, SetBool.Request(data=True)).success
+    reply = h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
+    assert reply.success and "taking off" in reply.message
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "takeoff")
+    h.commands.clear()
+    assert h.spin_with_odometry(lambda: len(h.commands) > 2)
+    idle = joy_to_command(h.commands[0])
+    assert idle.armed and idle.thrust == 0.0  # arm_settle_s at low throttle first
+    assert h.spin_with_odometry(lambda: joy_to_command(h.commands[-1]).thrust > 0.3)
+    cmd = joy_to_command(h.commands[-1])
+    assert cmd.armed  # climbing: more than the hover thrust (0.41) is pushed
+    assert abs(cmd.roll_rad) < 1e-6 and abs(cmd.pitch_rad) < 1e-6
+    # the command's stamp is the odometry stamp it was computed from (not later than now)
+    assert h.commands[-1].header.stamp.sec <= int(h.now_s()) + 1
+
+
+def test_stale_odometry_failsafe_through_ros(h: Harness) -> None:
+    h.call(SetBool, topics.SRV_ARM, SetBool.Request(data=True))
+    h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "takeoff")
+    # odometry stops: failsafe within the 100 ms timeout (plus scheduling)
+    assert h.spin_until(lambda: h.phases[-1] == "failsafe", 5.0)
+    h.commands.clear()
+    assert h.spin_until(lambda: len(h.commands) > 5, 5.0)
+    cmd = joy_to_command(h.commands[-1])
+    assert cmd.armed and cmd.roll_rad == cmd.pitch_rad == cmd.yaw_rate_rad_s == 0.0
+    assert cmd.thrust == pytest.approx(h.ctrl.core.hover_thrust, abs=0.05)
+    report = h.ctrl.diagnostics.report()
+    assert report.level == 1 and "failsafe" in report.message
+    # odometry back: recovers into hover
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "hover")
+
+
+def test_bad_inputs_are_counted_not_fatal(h: Harness) -> None:
+    h.publish_odometry(bad=True)
+    goal = PoseStamped()
+    goal.pose.position.x = 1.0
+    h.goal.publish(goal)  # not airborne: refused
+    h.path.publish(Path())  # empty: bad input
+    assert h.spin_until(lambda: h.ctrl.diagnostics.health.counters["bad path"] == 1, 5.0)
+    assert h.ctrl.diagnostics.health.counters["bad odometry"] == 1
+    assert h.ctrl.core.phase.value == "disarmed"
+
+
+def test_timing_on_diagnostics(h: Harness) -> None:
+    end = time.monotonic() + 1.0
+    h.spin_until(lambda: time.monotonic() > end, 3.0)
+    values = h.ctrl.diagnostics.report().values
+    for key in ("tick rate (Hz)", "compute_ms p50", "compute_ms p99", "period_jitter_ms p99"):
+        assert key in values
+    assert float(values["tick rate (Hz)"]) > 20.0  # loaded test machine; bench has figures
+    assert float(values["compute_ms p50"]) < 5.0
+
+
+def test_platform_preset_sets_mass_and_thrust(ros_context: Any) -> None:
+    from uav_corridor.ros.position_controller import PositionControllerConfig
+    from uav_corridor.sim.platform import load_platform
+
+    cfg = resolve_vehicle(PositionControllerConfig(platform="micro_hexa"))
+    preset = load_platform("micro_hexa")
+    assert cfg.vehicle.mass_kg == preset.mass_kg
+    assert cfg.vehicle.max_thrust_n == pytest.approx(preset.max_thrust_n)
+
+
+def test_fast_odometry_conversion_matches_the_reference_one() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from uav_corridor.ros.conversions import odometry_to_estimate, odometry_to_state_tuple
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        est = StateEstimate(2.5, rng.normal(size=3), rng.normal(size=3),
+                            Rotation.random(random_state=rng).as_quat(), np.eye(3), np.eye(3))
+        msg = estimate_to_odometry(est, "world", "base_link")
+        ref = odometry_to_estimate(msg)
+        stamp, pos, vel, quat = odometry_to_state_tuple(msg)
+        assert stamp == ref.stamp_s
+        assert np.allclose(pos, ref.position_m) and np.allclose(vel, ref.velocity_m_s)
+        assert np.allclose(quat, ref.orientation_xyzw)

@@ -1,0 +1,215 @@
+"""radio_bridge in-process: DSM2 frames and MAVLink messages on the wire, failsafe frames,
+and the MAVLink input path on real ArduCopter telemetry."""
+
+from __future__ import annotations
+
+import socket
+import time
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+
+from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.paths import DataNotFoundError, require_shared_data
+from uav_corridor.protocols import dsm
+from uav_corridor.protocols import mavlink as ml
+from uav_corridor.protocols.rc import StickMapping
+from uav_corridor.ros import qos, topics
+from uav_corridor.ros.conversions import command_to_joy
+from uav_corridor.ros.radio_bridge import RadioBridge
+from uav_corridor.ros.testing import node_parameters
+
+CMD = AttitudeThrustCommand(0.0, 0.15, -0.1, 0.5, 0.62, True)
+
+
+class Receiver:
+    """A UDP socket standing in for the vehicle's radio."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.datagrams: list[bytes] = []
+
+    def drain(self) -> int:
+        while True:
+            try:
+                self.datagrams.append(self.sock.recv(4096))
+            except BlockingIOError:
+                return len(self.datagrams)
+
+
+def independent_counts(frame: bytes, bits: int) -> dict[int, int]:
+    """From the frame layout: 2 header bytes, 7 big-endian words, 0xFFFF empty."""
+    out = {}
+    for k in range(7):
+        word = (frame[2 + 2 * k] << 8) | frame[3 + 2 * k]
+        if word != 0xFFFF:
+            shift = bits
+            out[(word >> shift) & (0x3F if bits == 10 else 0x0F)] = word & ((1 << bits) - 1)
+    return out
+
+
+def px4_count(us: float, bits: int) -> float:
+    """PX4's decode us = v * 0.583 + 903 (11-bit; 1.166 for 10-bit) solved for v."""
+    return (us - 903.0) / (0.583 if bits == 11 else 1.166)
+
+
+@pytest.fixture
+def publisher(ros_context: Any, executor: Any) -> Any:
+    node = Node("test_commander", context=ros_context)
+    executor.add_node(node)
+    return node.create_publisher(Joy, topics.COMMAND, qos.COMMAND)
+
+
+def start(executor: Any, ros_context: Any, **overrides: Any) -> RadioBridge:
+    node = RadioBridge(context=ros_context,
+                       parameter_overrides=node_parameters("radio_bridge", **overrides))
+    executor.add_node(node)
+    return node
+
+
+def stream_commands(spin_until: Any, pub: Any, cmd: AttitudeThrustCommand, duration_s: float,
+                    until: Any = None) -> None:
+    end = time.monotonic() + duration_s
+
+    def step() -> bool:
+        pub.publish(command_to_joy(cmd))
+        return (until is not None and until()) or time.monotonic() > end
+
+    spin_until(step, duration_s + 5.0)
+
+
+@pytest.mark.parametrize("fmt", ["dsm2_1024_22ms", "dsm2_2048_11ms"])
+def test_dsm2_frames_carry_the_commanded_channels(fmt: str, ros_context: Any, executor: Any,
+                                                  spin_until: Any, publisher: Any) -> None:
+    rx = Receiver()
+    bridge = start(executor, ros_context, dsm2_port=rx.port, dsm2_format=fmt)
+    bits = dsm.DsmFormat.from_name(fmt).bits
+    # start-up: failsafe frames before any command (throttle low, disarmed)
+    assert spin_until(lambda: rx.drain() >= 3, 5.0)
+    first = independent_counts(rx.datagrams[0], bits)
+    sticks = StickMapping()
+    assert first[sticks.throttle_channel] == pytest.approx(px4_count(sticks.low_us, bits),
+                                                           abs=1)
+    assert first[sticks.arm_channel] == pytest.approx(px4_count(sticks.low_us, bits), abs=1)
+    assert bridge.failsafe
+    # commands: after the slew limit settles every channel is the commanded value +- 1 count
+    stream_commands(spin_until, publisher, CMD, 1.0)
+    rx.drain()
+    assert not bridge.failsafe
+    frame = rx.datagrams[-1]
+    assert len(frame) == 16 and frame[1] == dsm.DsmFormat.from_name(fmt).system
+    got = independent_counts(frame, bits)
+    expected = sticks.command_to_us(CMD)
+    assert set(expected) <= set(got)
+    for channel, us in expected.items():
+        assert abs(got[channel] - px4_count(us, bits)) <= 1.0, channel
+    # the same frames through the PX4-style stream decoder (the receiver's side)
+    period = dsm.DsmFormat.from_name(fmt).period_s
+    stream = dsm.serial_schedule(rx.datagrams, period)  # PX4 locks after ~31 frames
+    decoder, results = dsm.decode_capture(stream)
+    assert results and decoder.bits == bits and decoder.channel_count == 7
+    decoded = results[-1].spektrum_us
+    for channel, us in expected.items():
+        assert abs(decoded[channel] - us) <= 1.2  # one count is 0.583 / 1.166 us
+    # silence: failsafe frames again
+    n = rx.drain()
+    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 3, 5.0)
+    last = independent_counts(rx.datagrams[-1], bits)
+    assert last[sticks.arm_channel] < px4_count(sticks.centre_us, bits)
+    assert bridge.diagnostics.report().values["failsafe frames count"] != "0"
+
+
+def test_non_finite_commands_are_never_sent(ros_context: Any, executor: Any,
+                                            spin_until: Any, publisher: Any) -> None:
+    rx = Receiver()
+    bridge = start(executor, ros_context, dsm2_port=rx.port)
+    bad = Joy(axes=[float("nan"), 0.0, 0.0, 0.5], buttons=[1])
+    end = time.monotonic() + 0.4
+
+    def step() -> bool:
+        publisher.publish(bad)
+        return time.monotonic() > end
+
+    spin_until(step, 5.0)
+    rx.drain()
+    assert rx.datagrams and bridge.failsafe  # frames keep flowing, all failsafe
+    assert bridge.diagnostics.health.counters["rejected commands"] > 0
+    arm = StickMapping().arm_channel
+    assert all(independent_counts(f, 11)[arm] < 700 for f in rx.datagrams)
+
+
+def _parse(datagrams: list[bytes]) -> list[Any]:
+    parser = mavlink.MAVLink(None, 1, 1)
+    parser.robust_parsing = True
+    out = []
+    for d in datagrams:
+        out += parser.parse_buffer(d) or []
+    return out
+
+
+@pytest.mark.parametrize("message", ["set_attitude_target", "manual_control"])
+def test_mavlink_messages_decode_to_the_command(message: str, ros_context: Any,
+                                                executor: Any, spin_until: Any,
+                                                publisher: Any) -> None:
+    rx = Receiver()
+    bridge = start(executor, ros_context, protocol="mavlink",
+                   mavlink_url=f"udpout:127.0.0.1:{rx.port}", mavlink_message=message)
+    stream_commands(spin_until, publisher, CMD, 1.3)
+    rx.drain()
+    msgs = _parse(rx.datagrams)
+    kinds = [m.get_type() for m in msgs]
+    assert "BAD_DATA" not in kinds  # every CRC valid
+    assert kinds.count("HEARTBEAT") >= 1
+    assert [m.param1 for m in msgs if m.get_type() == "COMMAND_LONG"][-1] == 1.0  # armed
+    setpoints = [m for m in msgs if m.get_type() == message.upper()]
+    assert len(setpoints) > 20
+    last = setpoints[-1]
+    if message == "set_attitude_target":
+        cmd = ml.attitude_target_to_command(last, 0.0, True)
+        assert (cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rate_rad_s, cmd.thrust) == \
+            pytest.approx((CMD.roll_rad, CMD.pitch_rad, CMD.yaw_rate_rad_s, CMD.thrust),
+                          abs=2e-3)
+    else:
+        sticks = StickMapping()
+        assert (last.y, last.x, last.z) == (round(1000 * CMD.roll_rad / sticks.max_tilt_rad),
+                                            round(1000 * CMD.pitch_rad / sticks.max_tilt_rad),
+                                            round(1000 * CMD.thrust))
+    # silence: failsafe setpoints (zero thrust) and a disarm command
+    n = rx.drain()
+    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 5, 5.0)
+    tail = _parse(rx.datagrams[n:])
+    assert any(m.get_type() == "COMMAND_LONG" and m.param1 == 0.0 for m in tail)
+    final = [m for m in tail if m.get_type() == message.upper()][-1]
+    assert (final.thrust if message == "set_attitude_target" else final.z) == 0
+
+
+@pytest.mark.realdata
+def test_mavlink_input_reads_real_arducopter_telemetry(ros_context: Any, executor: Any,
+                                                       spin_until: Any) -> None:
+    try:
+        path = require_shared_data("mavlink", "flight.tlog")
+    except DataNotFoundError as exc:
+        pytest.skip(str(exc))
+    port = Receiver().port  # a free port number
+    bridge = start(executor, ros_context, protocol="mavlink",
+                   mavlink_url=f"udpin:127.0.0.1:{port}", target_system=0)
+    chunks = list(ml.replay_bytes(path, chunk_bytes=1024))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        for i, chunk in enumerate(chunks):
+            tx.sendto(chunk, ("127.0.0.1", port))
+            if i % 64 == 63:  # flow control: at most ~64 datagrams in flight
+                spin_until(lambda i=i: bridge.link.datagrams_received >= i - 32, 10.0)
+    assert spin_until(lambda: bridge.link.datagrams_received >= len(chunks), 10.0)
+    values = bridge.diagnostics.report().values
+    assert values["type"] == "MAV_TYPE_QUADROTOR"
+    assert values["autopilot"] == "MAV_AUTOPILOT_ARDUPILOTMEGA"
+    assert values["vehicle"] == "1/1" and values["heartbeats"] == "1047"
+    assert values["bad_data_chunks"] == "1314"
+    assert values["link"] in ("connected", "lost")
+    assert bridge.station.target_system == 1  # learnt from the vehicle

@@ -1,0 +1,1 @@
+"""Camera ingestion (pure, no rclpy): frame sources, rectification, the MJPEG server."""

@@ -1,0 +1,126 @@
+"""The radio link's policy, protocol-independent: which channel values go out, and when.
+
+Every frame is built from the latest finite command, turned into stick pulse widths by the
+`StickMapping`, clamped to the endpoints and slew-rate limited per channel. Before the first
+command, and whenever no command arrived for `command_timeout_s`, the output is the failsafe:
+sticks centred, throttle at `failsafe_thrust`, arm switch per `failsafe_armed` - a real
+transmitter never goes quiet. `DsmEncoder` turns the channels into DSM frames.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.protocols.dsm import DsmFormat, FirmwareMapping, encode_frames
+from uav_corridor.protocols.rc import StickMapping
+from uav_corridor.util.config import param
+
+
+@dataclass(frozen=True)
+class RadioLimits:
+    """Failsafe and rate limits of the radio output."""
+
+    command_timeout_s: float = param(0.1, "command silence after which failsafe frames go out",
+                                     min=0.005, max=5.0, unit="s")
+    failsafe_thrust: float = param(0.0, "throttle of the failsafe frames (fraction of max)",
+                                   min=0.0, max=1.0)
+    failsafe_armed: bool = param(False, "arm switch state in the failsafe frames")
+    stick_slew_us_per_s: float = param(10000.0, "max rate of change of a stick channel",
+                                       min=1.0, unit="us/s")
+    throttle_slew_us_per_s: float = param(10000.0, "max rate of change of the throttle",
+                                          min=1.0, unit="us/s")
+
+
+@dataclass(frozen=True)
+class RadioOutput:
+    """What goes on the air now: every channel in microseconds and what they mean."""
+
+    stamp_s: float
+    channels_us: dict[int, float]
+    command: AttitudeThrustCommand
+    failsafe: bool
+    reason: str
+
+
+class RadioCore:
+    """Latest command -> limited channel values; failsafe when there is none."""
+
+    def __init__(self, sticks: StickMapping, limits: RadioLimits, channel_count: int) -> None:
+        if channel_count <= max(sticks.channels):
+            raise ValueError(f"channel_count {channel_count} does not cover the mapped "
+                             f"channels {sticks.channels}")
+        self.sticks = sticks
+        self.limits = limits
+        self.channel_count = channel_count
+        self._cmd: AttitudeThrustCommand | None = None
+        self._cmd_time_s = float("-inf")
+        self._last_us: dict[int, float] | None = None
+        self._last_s = 0.0
+        self.commands_accepted = 0
+
+    def accept(self, cmd: AttitudeThrustCommand, now_s: float) -> None:
+        """Take a new command (raises NonFiniteCommandError, keeping the previous one)."""
+        cmd.require_finite()
+        self._cmd = cmd
+        self._cmd_time_s = now_s
+        self.commands_accepted += 1
+
+    def silent_s(self, now_s: float) -> float:
+        return now_s - self._cmd_time_s
+
+    def failsafe_command(self, now_s: float) -> AttitudeThrustCommand:
+        return AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, self.limits.failsafe_thrust,
+                                     self.limits.failsafe_armed)
+
+    def output(self, now_s: float) -> RadioOutput:
+        if self._cmd is None:
+            cmd, failsafe, reason = self.failsafe_command(now_s), True, "no command yet"
+        elif self.silent_s(now_s) > self.limits.command_timeout_s:
+            cmd, failsafe = self.failsafe_command(now_s), True
+            reason = f"command silent for {self.silent_s(now_s):.2f} s"
+        else:
+            cmd, failsafe, reason = self._cmd, False, "command"
+        target = {ch: self.sticks.centre_us for ch in range(self.channel_count)}
+        target.update(self.sticks.command_to_us(cmd))
+        channels = self._limit(target, now_s)
+        limited = self.sticks.us_to_command(channels, cmd.stamp_s)
+        return RadioOutput(now_s, channels, limited, failsafe, reason)
+
+    def _limit(self, target: dict[int, float], now_s: float) -> dict[int, float]:
+        s = self.sticks
+        out = {ch: min(s.high_us, max(s.low_us, us)) for ch, us in target.items()}
+        if self._last_us is not None:
+            dt = min(max(now_s - self._last_s, 0.0), 0.1)
+            for ch, us in out.items():
+                if ch == s.arm_channel:
+                    continue
+                slew = (self.limits.throttle_slew_us_per_s if ch == s.throttle_channel
+                        else self.limits.stick_slew_us_per_s) * dt
+                prev = self._last_us[ch]
+                out[ch] = min(prev + slew, max(prev - slew, us))
+        self._last_us, self._last_s = out, now_s
+        return out
+
+
+class DsmEncoder:
+    """Channel pulse widths -> DSM frames for the receiving firmware's count mapping.
+
+    Seven channels or fewer fit one frame; more take a pair, sent alternately one per frame
+    period (the second repeats channels of the first in its free slots, as Spektrum does).
+    """
+
+    def __init__(self, fmt: DsmFormat, firmware: FirmwareMapping) -> None:
+        self.fmt = fmt
+        self.firmware = firmware
+        self._next = 0
+
+    def counts(self, channels_us: Mapping[int, float]) -> dict[int, int]:
+        return {ch: self.firmware.to_count(us, self.fmt.bits) for ch, us in channels_us.items()}
+
+    def next_frame(self, channels_us: Mapping[int, float], fades: int = 0) -> bytes:
+        frames = encode_frames(self.counts(channels_us), self.fmt, fades, fill=True)
+        frame = frames[self._next % len(frames)]
+        self._next += 1
+        return frame

@@ -1,0 +1,351 @@
+"""Synthetic corridor images with exact ground truth (seed 2.2), rendered with OpenCV.
+
+A ray caster: every pixel's ray from the camera (inside a box corridor) hits the left wall,
+the right wall, the floor, the ceiling or an end wall; the hit point's coordinates on that
+face index a procedural texture (doors with frames, baseboards, notice boards, floor tiles,
+ceiling panels and lights), sampled with `cv2.remap` from a mip-map level matching the pixel's
+footprint. Rendering at 2x and downsizing with area averaging anti-aliases the edges. Faces
+are shaded differently (and darken with distance), so the corridor's corners are edges, as
+in a real corridor. Then optional blur, Gaussian noise and JPEG compression.
+
+The truth: R_c_from_k from the camera's attitude (ZYX Euler roll/pitch/yaw of its FLU body
+in the corridor frame: positive roll banks right, positive pitch puts the nose down, positive
+yaw turns left; the optical frame is the body's x right = -y, y down = -z, z forward = x),
+y_r = y / (width / 2), z_r = z / (height / 2) and the finite VP (the corridor axis projected
+with the ideal pinhole K). Everything is deterministic for given seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cache
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from uav_corridor.vision.camera import CameraModel
+
+#: R_c_from_k of a camera looking along the corridor, level: optical x = -y_k, y = -z_k,
+#: z = x_k (the columns are the corridor axes in the camera frame).
+R_C_FROM_K_LEVEL = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+
+_MIP_LEVELS = 6
+#: brightness of each face (left, right, floor, ceiling, end, entrance): lit from ceiling
+#: lights, the walls are brighter than the ceiling; the two walls differ a little
+_FACE_SHADE = np.array([1.0, 0.9, 0.85, 0.68, 0.8, 0.8])
+_FACES = ("left", "right", "floor", "ceiling", "end", "entrance")
+
+
+@dataclass(frozen=True)
+class CorridorScene:
+    """A box corridor from x = 0 (entrance) to x = length_m and what is on its faces."""
+
+    width_m: float = 2.0
+    height_m: float = 2.5
+    length_m: float = 40.0
+    door_spacing_m: tuple[float, float] = (3.0, 6.0)   # uniform range between doors
+    door_width_m: float = 0.9
+    door_height_m: float = 2.05
+    baseboard_height_m: float = 0.08
+    tile_m: float = 0.5
+    ceiling_panel_m: float = 0.6
+    light_spacing_m: float = 3.0
+    texture_px_per_m: float = 100.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for key in ("width_m", "height_m", "length_m", "texture_px_per_m"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"scene {key} must be positive")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Image degradations applied in this order: blur, Gaussian noise, JPEG."""
+
+    blur_sigma_px: float = 0.0
+    noise_sigma: float = 0.0      # gray levels (0-255)
+    jpeg_quality: int = 0         # 0: no JPEG round trip
+
+    def __post_init__(self) -> None:
+        if self.blur_sigma_px < 0 or self.noise_sigma < 0 or not 0 <= self.jpeg_quality <= 100:
+            raise ValueError(f"invalid noise {self}")
+
+
+NOISE_LEVELS: dict[str, Noise] = {
+    "none": Noise(),
+    "low": Noise(0.5, 2.0, 90),
+    "moderate": Noise(0.8, 5.0, 75),
+    "high": Noise(1.2, 10.0, 50),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class SyntheticFrame:
+    """A rendered image and its exact truth."""
+
+    image: np.ndarray                 # HxWx3 BGR uint8
+    camera: CameraModel
+    rotation: np.ndarray              # R_c_from_k
+    vanishing_point: tuple[float, float] | None  # px (ideal pinhole), None if not ahead
+    lateral: float                    # y_r
+    vertical: float                   # z_r
+    y_m: float
+    z_m: float
+    scene: CorridorScene = field(repr=False)
+
+
+def rotation_from_attitude(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """R_c_from_k of a camera with this attitude (see the module docstring)."""
+    k_from_b = Rotation.from_euler("ZYX", [yaw_rad, pitch_rad, roll_rad]).as_matrix()
+    return R_C_FROM_K_LEVEL @ k_from_b.T
+
+
+def render_corridor(camera: CameraModel, *, y_m: float = 0.0, z_m: float = 0.0,
+                    roll_rad: float = 0.0, pitch_rad: float = 0.0, yaw_rad: float = 0.0,
+                    x_m: float = 0.5, scene: CorridorScene | None = None,
+                    noise: Noise | str = "none", seed: int = 0,
+                    supersample: int = 2) -> SyntheticFrame:
+    """Render the corridor seen by `camera` at (x_m, y_m, z_m) in the corridor frame."""
+    scene = scene or CorridorScene()
+    if isinstance(noise, str):
+        if noise not in NOISE_LEVELS:
+            raise ValueError(f"unknown noise level {noise!r} (one of {list(NOISE_LEVELS)})")
+        noise = NOISE_LEVELS[noise]
+    half_w, half_h = scene.width_m / 2, scene.height_m / 2
+    if not (abs(y_m) < half_w and abs(z_m) < half_h and 0 <= x_m < scene.length_m):
+        raise ValueError(f"camera ({x_m}, {y_m}, {z_m}) m is outside the corridor")
+    rotation = rotation_from_attitude(roll_rad, pitch_rad, yaw_rad)
+    big = camera.scaled(camera.width * supersample, camera.height * supersample)
+    image = _ray_cast(big, rotation, np.array([x_m, y_m, z_m]), scene)
+    image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+    image = degrade(image, noise, seed)
+    ahead = rotation[:, 0]
+    vp = None
+    if ahead[2] > 1e-9:
+        vp = (float(camera.fx * ahead[0] / ahead[2] + camera.cx),
+              float(camera.fy * ahead[1] / ahead[2] + camera.cy))
+    return SyntheticFrame(image, camera, rotation, vp, y_m / half_w, z_m / half_h, y_m, z_m,
+                          scene)
+
+
+def degrade(image: np.ndarray, noise: Noise, seed: int) -> np.ndarray:
+    """Blur, additive Gaussian noise and a JPEG round trip (seeded)."""
+    out = image
+    if noise.blur_sigma_px > 0:
+        out = cv2.GaussianBlur(out, (0, 0), noise.blur_sigma_px)
+    if noise.noise_sigma > 0:
+        rng = np.random.default_rng(seed)
+        noisy = out.astype(np.float32) + rng.normal(0.0, noise.noise_sigma, out.shape)
+        out = np.clip(noisy + 0.5, 0, 255).astype(np.uint8)
+    if noise.jpeg_quality > 0:
+        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, noise.jpeg_quality])
+        if ok:
+            out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    return out
+
+
+# --- ray casting ----------------------------------------------------------------------------
+
+def _pixel_rays(camera: CameraModel) -> np.ndarray:
+    """(H*W, 2) normalised image coordinates of every pixel centre (lens model honoured)."""
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64),
+                       np.arange(camera.height, dtype=np.float64))
+    pix = np.column_stack((u.ravel(), v.ravel()))
+    if camera.has_distortion:
+        pix = camera.undistort_pixels(pix)
+    return camera.normalise(pix)
+
+
+def _ray_cast(camera: CameraModel, rotation: np.ndarray, origin: np.ndarray,
+              scene: CorridorScene) -> np.ndarray:
+    xy = _pixel_rays(camera)
+    rays = xy @ rotation[:2] + rotation[2]          # corridor-frame ray per pixel (R^T r_c)
+    half_w, half_h = scene.width_m / 2, scene.height_m / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_y = np.where(rays[:, 1] > 0, (half_w - origin[1]) / rays[:, 1],
+                       (-half_w - origin[1]) / rays[:, 1])
+        t_z = np.where(rays[:, 2] > 0, (half_h - origin[2]) / rays[:, 2],
+                       (-half_h - origin[2]) / rays[:, 2])
+        t_x = np.where(rays[:, 0] > 0, (scene.length_m - origin[0]) / rays[:, 0],
+                       -origin[0] / rays[:, 0])
+    t_all = np.nan_to_num(np.column_stack((t_y, t_z, t_x)), nan=np.inf, posinf=np.inf)
+    t_all[t_all <= 0] = np.inf
+    which = np.argmin(t_all, axis=1)
+    t = t_all[np.arange(len(rays)), which]
+    hit = origin + rays * t[:, None]
+    face = np.where(which == 0, np.where(rays[:, 1] > 0, 0, 1),
+                    np.where(which == 1, np.where(rays[:, 2] < 0, 2, 3),
+                             np.where(rays[:, 0] > 0, 4, 5)))
+    ppm = scene.texture_px_per_m
+    # texture coordinates (columns s, rows r, in texture pixels) of every face
+    along = hit[:, 0] * ppm
+    across = (hit[:, 1] + half_w) * ppm
+    up = (half_h - hit[:, 2]) * ppm                 # row 0 at the ceiling
+    s = np.where(face < 4, along, across)
+    r = np.where(face < 2, up, np.where(face < 4, across, up))
+    shade = _FACE_SHADE[face] / np.sqrt(1.0 + (t / 18.0) ** 2)
+    h, w = camera.height, camera.width
+    footprint = _footprint(s.reshape(h, w), r.reshape(h, w)).ravel()
+    level = np.clip(np.floor(np.log2(np.maximum(footprint, 1.0))), 0, _MIP_LEVELS - 1)
+    out = np.zeros((len(rays), 3), np.float32)
+    textures = _textures(scene)
+    for f in range(len(_FACES)):
+        for lev in range(_MIP_LEVELS):
+            sel = np.flatnonzero((face == f) & (level == lev))
+            if len(sel) == 0:
+                continue
+            tex = textures[f][lev]
+            scale = 0.5 ** lev
+            out[sel] = _sample(tex, s[sel] * scale, r[sel] * scale)
+    out *= shade[:, None]
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8).reshape(h, w, 3)
+
+
+def _sample(tex: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Bilinear texture samples at (cols, rows): cv2.remap on maps folded into a 2-D block
+    (remap's maps must be narrower than 32767 in both directions)."""
+    n = len(cols)
+    width = 4096
+    padded = -(-n // width) * width
+    mx = np.zeros(padded, np.float32)
+    my = np.zeros(padded, np.float32)
+    mx[:n], my[:n] = cols, rows
+    block = cv2.remap(tex, mx.reshape(-1, width), my.reshape(-1, width), cv2.INTER_LINEAR,
+                      borderMode=cv2.BORDER_REFLECT)
+    return block.reshape(-1, 3)[:n]
+
+
+def _footprint(s: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Texture pixels covered by one image pixel (for the mip-map level)."""
+    ds_u, ds_v = np.abs(np.diff(s, axis=1, append=s[:, -1:])), \
+        np.abs(np.diff(s, axis=0, append=s[-1:]))
+    dr_u, dr_v = np.abs(np.diff(r, axis=1, append=r[:, -1:])), \
+        np.abs(np.diff(r, axis=0, append=r[-1:]))
+    # a face boundary makes a jump: cap it so edges do not pick a blurry level
+    fp = np.maximum(np.hypot(ds_u, dr_u), np.hypot(ds_v, dr_v))
+    return np.minimum(fp, 2.0 ** (_MIP_LEVELS - 1))
+
+
+# --- procedural textures (drawn in float, stored as a uint8 mip-map pyramid per face) -------
+
+@cache
+def _textures(scene: CorridorScene) -> tuple[tuple[np.ndarray, ...], ...]:
+    rng = np.random.default_rng(scene.seed)
+    faces = (_wall(scene, rng, (198, 208, 214)), _wall(scene, rng, (188, 200, 212)),
+             _floor(scene, rng), _ceiling(scene, rng), _end_wall(scene, rng),
+             _end_wall(scene, rng))
+    pyramids = []
+    for tex in faces:
+        levels = [np.clip(tex + 0.5, 0, 255).astype(np.uint8)]
+        for _ in range(_MIP_LEVELS - 1):
+            levels.append(cv2.pyrDown(levels[-1]))
+        pyramids.append(tuple(levels))
+    return tuple(pyramids)
+
+
+def _px(scene: CorridorScene, metres: float) -> int:
+    return round(metres * scene.texture_px_per_m)
+
+
+def _grain(rng: np.random.Generator, shape: tuple[int, int], amplitude: float) -> np.ndarray:
+    small = rng.normal(0.0, amplitude, (max(2, shape[0] // 8), max(2, shape[1] // 8)))
+    return cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
+
+
+def _wall(scene: CorridorScene, rng: np.random.Generator,
+          colour: tuple[int, int, int]) -> np.ndarray:
+    """A wall texture: rows from ceiling (0) to floor, columns along the corridor."""
+    rows, cols = _px(scene, scene.height_m), _px(scene, scene.length_m)
+    tex = np.empty((rows, cols, 3), np.float32)
+    tex[:] = colour
+    tex += _grain(rng, (rows, cols), 3.0)[:, :, None]
+    floor_row = rows - 1
+    base = _px(scene, scene.baseboard_height_m)
+    cv2.rectangle(tex, (0, floor_row - base), (cols - 1, floor_row), (66, 68, 72), -1)
+    x = rng.uniform(0.8, 2.5)
+    while x + scene.door_width_m < scene.length_m - 0.5:
+        if rng.random() < 0.75:
+            _door(tex, scene, rng, x, floor_row)
+        else:
+            _board(tex, scene, rng, x)
+        x += scene.door_width_m + rng.uniform(*scene.door_spacing_m)
+    return tex
+
+
+def _door(tex: np.ndarray, scene: CorridorScene, rng: np.random.Generator, x_m: float,
+          floor_row: int) -> None:
+    left, right = _px(scene, x_m), _px(scene, x_m + scene.door_width_m)
+    top = floor_row - _px(scene, scene.door_height_m)
+    frame = _px(scene, 0.05)
+    wood = tuple(float(c) for c in rng.integers(40, 150, 3))
+    cv2.rectangle(tex, (left - frame, top - frame), (right + frame, floor_row),
+                  (70, 72, 78), -1)
+    cv2.rectangle(tex, (left, top), (right, floor_row), wood, -1)
+    hx = right - _px(scene, 0.12)
+    hy = floor_row - _px(scene, 1.0)
+    cv2.rectangle(tex, (hx - _px(scene, 0.06), hy), (hx, hy + _px(scene, 0.03)),
+                  (30, 30, 30), -1)
+
+
+def _board(tex: np.ndarray, scene: CorridorScene, rng: np.random.Generator,
+           x_m: float) -> None:
+    width = rng.uniform(0.5, 1.2)
+    bottom = scene.height_m - rng.uniform(0.9, 1.2)
+    top = bottom - rng.uniform(0.5, 0.8)
+    colour = tuple(float(c) for c in rng.integers(60, 230, 3))
+    cv2.rectangle(tex, (_px(scene, x_m), _px(scene, top)),
+                  (_px(scene, x_m + width), _px(scene, bottom)), colour, -1)
+
+
+def _floor(scene: CorridorScene, rng: np.random.Generator) -> np.ndarray:
+    """Floor tiles: rows across the corridor (from y = -W), columns along it."""
+    rows, cols = _px(scene, scene.width_m), _px(scene, scene.length_m)
+    n_across = math.ceil(scene.width_m / scene.tile_m) + 1
+    n_along = math.ceil(scene.length_m / scene.tile_m) + 1
+    shades = 175 + rng.normal(0.0, 7.0, (n_across, n_along))
+    tiles = cv2.resize(shades, None, fx=_px(scene, scene.tile_m), fy=_px(scene, scene.tile_m),
+                       interpolation=cv2.INTER_NEAREST)[:rows, :cols]
+    tex = np.repeat(tiles[:, :, None], 3, axis=2).astype(np.float32) * \
+        np.array([0.95, 1.0, 1.04], np.float32)
+    grout = max(1, _px(scene, 0.01))
+    step = _px(scene, scene.tile_m)
+    for r in range(0, rows, step):
+        tex[r:r + grout] = 140
+    for c in range(0, cols, step):
+        tex[:, c:c + grout] = 140
+    return tex
+
+
+def _ceiling(scene: CorridorScene, rng: np.random.Generator) -> np.ndarray:
+    rows, cols = _px(scene, scene.width_m), _px(scene, scene.length_m)
+    tex = np.full((rows, cols, 3), 232.0, np.float32)
+    tex += _grain(rng, (rows, cols), 2.0)[:, :, None]
+    step = _px(scene, scene.ceiling_panel_m)
+    for r in range(step // 2, rows, step):
+        tex[r:r + 1] = 212
+    for c in range(0, cols, step):
+        tex[:, c:c + 1] = 212
+    half = rows // 2
+    light_w, light_l = _px(scene, 0.3), _px(scene, 1.2)
+    x = _px(scene, 1.5)
+    while x + light_l < cols:
+        cv2.rectangle(tex, (x - 3, half - light_w // 2 - 3), (x + light_l + 3,
+                      half + light_w // 2 + 3), (180, 180, 185), -1)
+        cv2.rectangle(tex, (x, half - light_w // 2), (x + light_l, half + light_w // 2),
+                      (255, 255, 255), -1)
+        x += _px(scene, scene.light_spacing_m)
+    return tex
+
+
+def _end_wall(scene: CorridorScene, rng: np.random.Generator) -> np.ndarray:
+    rows, cols = _px(scene, scene.height_m), _px(scene, scene.width_m)
+    tex = np.full((rows, cols, 3), (170.0, 185.0, 195.0), np.float32)
+    tex += _grain(rng, (rows, cols), 3.0)[:, :, None]
+    door_w = _px(scene, 1.2)
+    left = (cols - door_w) // 2
+    cv2.rectangle(tex, (left, rows - _px(scene, 2.1)), (left + door_w, rows - 1),
+                  (110, 120, 130), -1)
+    return tex

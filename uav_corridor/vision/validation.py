@@ -1,0 +1,265 @@
+"""Numerical validation (seed 2.2) on synthetic corridors, and scoring on York Urban.
+
+Synthetic: cases (offset, attitude, noise, seed) rendered by `synthetic.render_corridor`,
+estimated, compared with the exact truth. A case *succeeds* when the estimator says ok and
+the answer is right: rotation error < `SUCCESS_ROTATION_DEG` and both offset errors <
+`SUCCESS_OFFSET`. Medians of the errors are over the cases the estimator reported ok.
+
+York Urban (`../shared/data/yud-train`): the three estimated vanishing directions (the
+columns of R_c_from_k) against the three ground-truth ones, sign-invariant, with the best of
+the six assignments; a frame not found scores 90 deg on each direction.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from uav_corridor.vision.camera import CameraModel
+from uav_corridor.vision.estimator import CorridorEstimator
+from uav_corridor.vision.synthetic import CorridorScene, render_corridor
+from uav_corridor.vision.types import EstimatorParams
+
+SUCCESS_ROTATION_DEG = 3.0
+SUCCESS_OFFSET = 0.15
+
+
+class ValidationError(Exception):
+    """Validation input that cannot be used (missing or malformed truth file)."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One synthetic frame: normalised offsets, attitude (rad), noise level and seed."""
+
+    y_r: float = 0.0
+    z_r: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    noise: str = "moderate"
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    case: Case
+    ok: bool
+    reason: str
+    rotation_error_deg: float   # nan when no rotation
+    vp_error_px: float          # nan when no VP
+    y_error: float              # estimate - truth, nan when no pose
+    z_error: float
+    ms: float
+
+    @property
+    def success(self) -> bool:
+        return bool(self.ok and self.rotation_error_deg < SUCCESS_ROTATION_DEG
+                    and abs(self.y_error) < SUCCESS_OFFSET
+                    and abs(self.z_error) < SUCCESS_OFFSET)
+
+
+@dataclass(frozen=True)
+class Summary:
+    n: int
+    ok_rate: float
+    success_rate: float
+    median_rotation_deg: float
+    median_vp_px: float
+    median_abs_y: float
+    median_abs_z: float
+    p90_rotation_deg: float
+    p90_abs_y: float
+    p90_abs_z: float
+    median_ms: float
+
+
+def rotation_error_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Geodesic angle between two rotation matrices (degrees)."""
+    cos = (float(np.trace(a.T @ b)) - 1.0) / 2.0
+    return math.degrees(math.acos(min(1.0, max(-1.0, cos))))
+
+
+def random_cases(n: int, seed: int = 0, *, y_max: float = 0.6, z_max: float = 0.5,
+                 yaw_max_rad: float = math.radians(15), pitch_max_rad: float = math.radians(10),
+                 roll_max_rad: float = math.radians(10), noise: str = "moderate") -> list[Case]:
+    """Uniformly drawn cases (the nominal flight envelope by default)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        y, z, roll, pitch, yaw = rng.uniform(-1.0, 1.0, 5) * \
+            (y_max, z_max, roll_max_rad, pitch_max_rad, yaw_max_rad)
+        out.append(Case(float(y), float(z), float(roll), float(pitch), float(yaw), noise,
+                        seed * 100003 + i))
+    return out
+
+
+def sweep_cases(seed: int = 0, per_point: int = 3) -> dict[str, list[Case]]:
+    """One-parameter sweeps around a nominal case (moderate noise), for the report."""
+    rng = np.random.default_rng(seed)
+
+    def jitter(case: Case, i: int) -> Case:
+        j = rng.uniform(-1.0, 1.0, 2) * (0.1, 0.1)
+        return replace(case, y_r=float(np.clip(case.y_r + j[0], -0.9, 0.9)),
+                       z_r=float(np.clip(case.z_r + j[1], -0.9, 0.9)), seed=seed * 7919 + i)
+
+    sweeps: dict[str, list[Case]] = {}
+    grid = {
+        "y_r": [Case(y_r=v) for v in np.linspace(-0.8, 0.8, 9)],
+        "z_r": [Case(z_r=v) for v in np.linspace(-0.8, 0.8, 9)],
+        "yaw_deg": [Case(yaw_rad=math.radians(v)) for v in np.linspace(-30, 30, 7)],
+        "pitch_deg": [Case(pitch_rad=math.radians(v)) for v in np.linspace(-20, 20, 9)],
+        "roll_deg": [Case(roll_rad=math.radians(v)) for v in np.linspace(-20, 20, 9)],
+        "noise": [Case(noise=v) for v in ("none", "low", "moderate", "high")],
+    }
+    count = 0
+    for name, cases in grid.items():
+        sweeps[name] = []
+        for case in cases:
+            for _ in range(per_point):
+                count += 1
+                sweeps[name].append(jitter(case, count) if name != "noise" else
+                                    replace(jitter(case, count), noise=case.noise))
+    return sweeps
+
+
+def run_case(estimator: CorridorEstimator, case: Case,
+             scene: CorridorScene | None = None) -> CaseResult:
+    scene = scene or CorridorScene()
+    frame = render_corridor(estimator.camera, y_m=case.y_r * scene.width_m / 2,
+                            z_m=case.z_r * scene.height_m / 2, roll_rad=case.roll_rad,
+                            pitch_rad=case.pitch_rad, yaw_rad=case.yaw_rad, scene=scene,
+                            noise=case.noise, seed=case.seed)
+    t0 = time.perf_counter()
+    result = estimator.estimate(frame.image)
+    ms = 1e3 * (time.perf_counter() - t0)
+    rot = rotation_error_deg(result.rotation, frame.rotation) \
+        if result.rotation is not None else math.nan
+    vp = math.nan
+    if result.vanishing_point is not None and frame.vanishing_point is not None:
+        vp = math.dist(result.vanishing_point, frame.vanishing_point)
+    y_err = result.lateral - frame.lateral if result.lateral is not None else math.nan
+    z_err = result.vertical - frame.vertical if result.vertical is not None else math.nan
+    return CaseResult(case, result.ok, result.reason, rot, vp, y_err, z_err, ms)
+
+
+def run_cases(camera: CameraModel, cases: Iterable[Case], params: EstimatorParams | None = None,
+              scene: CorridorScene | None = None) -> list[CaseResult]:
+    estimator = CorridorEstimator(camera, params)
+    return [run_case(estimator, case, scene) for case in cases]
+
+
+def summarise(results: Sequence[CaseResult]) -> Summary:
+    ok = [r for r in results if r.ok]
+
+    def stat(values: list[float], q: float) -> float:
+        finite = [v for v in values if math.isfinite(v)]
+        return float(np.percentile(finite, q)) if finite else math.nan
+
+    n = max(1, len(results))
+    return Summary(
+        n=len(results), ok_rate=len(ok) / n, success_rate=sum(r.success for r in results) / n,
+        median_rotation_deg=stat([r.rotation_error_deg for r in ok], 50),
+        median_vp_px=stat([r.vp_error_px for r in ok], 50),
+        median_abs_y=stat([abs(r.y_error) for r in ok], 50),
+        median_abs_z=stat([abs(r.z_error) for r in ok], 50),
+        p90_rotation_deg=stat([r.rotation_error_deg for r in ok], 90),
+        p90_abs_y=stat([abs(r.y_error) for r in ok], 90),
+        p90_abs_z=stat([abs(r.z_error) for r in ok], 90),
+        median_ms=stat([r.ms for r in results], 50))
+
+
+def sweep_value(name: str, case: Case) -> float | str:
+    """The swept quantity of a case, for tables and plots."""
+    return {"y_r": case.y_r, "z_r": case.z_r, "yaw_deg": math.degrees(case.yaw_rad),
+            "pitch_deg": math.degrees(case.pitch_rad), "roll_deg": math.degrees(case.roll_rad),
+            "noise": case.noise}.get(name, math.nan)
+
+
+# --- York Urban ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class YudImageScore:
+    image: str
+    errors_deg: tuple[float, float, float]   # per ground-truth direction
+    ok: bool
+    reason: str
+    ms: float
+
+
+@dataclass(frozen=True)
+class YudSummary:
+    images: int
+    directions: int
+    mean_deg: float
+    median_deg: float
+    under_3: float
+    under_5: float
+    under_10: float
+    median_ms: float
+
+
+def direction_errors_deg(estimated: np.ndarray, truth: np.ndarray) -> tuple[float, ...]:
+    """Per truth direction (rows of `truth`), the angle to its estimated direction (columns
+    of `estimated`), sign-invariant, under the best one-to-one assignment."""
+    cos = np.abs(np.asarray(truth, float) @ np.asarray(estimated, float))
+    angles = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+    best = min(itertools.permutations(range(3)),
+               key=lambda p: sum(angles[i, p[i]] for i in range(3)))
+    return tuple(float(angles[i, best[i]]) for i in range(3))
+
+
+def load_yud(directory: Path) -> list[dict]:
+    truth_path = Path(directory) / "truth.json"
+    try:
+        entries = json.loads(truth_path.read_text())
+    except OSError as exc:
+        raise ValidationError(f"cannot read {truth_path}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ValidationError(f"{truth_path} is not valid JSON: {exc}") from None
+    if not isinstance(entries, list) or not entries:
+        raise ValidationError(f"{truth_path} must hold a non-empty list of images")
+    return entries
+
+
+def score_yud(directory: Path, params: EstimatorParams | None = None) -> list[YudImageScore]:
+    """Score the rotation on every image listed in `directory/truth.json`."""
+    directory = Path(directory)
+    scores = []
+    estimators: dict[tuple, CorridorEstimator] = {}
+    for entry in load_yud(directory):
+        try:
+            name, (fx, fy, cx, cy), vps = entry["image"], entry["K"], entry["vps"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValidationError(f"malformed truth entry: {exc}") from None
+        image = cv2.imread(str(directory / name), cv2.IMREAD_COLOR)
+        if image is None:
+            raise ValidationError(f"cannot read image {directory / name}")
+        key = (fx, fy, cx, cy, image.shape[1], image.shape[0])
+        if key not in estimators:
+            estimators[key] = CorridorEstimator(
+                CameraModel(fx, fy, cx, cy, image.shape[1], image.shape[0]), params)
+        t0 = time.perf_counter()
+        result = estimators[key].estimate_rotation(image)
+        ms = 1e3 * (time.perf_counter() - t0)
+        errors = (90.0, 90.0, 90.0) if result.rotation is None else \
+            direction_errors_deg(result.rotation, np.asarray(vps, float))
+        scores.append(YudImageScore(name, errors, result.ok, result.reason, ms))
+    return scores
+
+
+def summarise_yud(scores: Sequence[YudImageScore]) -> YudSummary:
+    errors = np.array([e for s in scores for e in s.errors_deg])
+    return YudSummary(
+        images=len(scores), directions=len(errors), mean_deg=float(errors.mean()),
+        median_deg=float(np.median(errors)), under_3=float(np.mean(errors < 3)),
+        under_5=float(np.mean(errors < 5)), under_10=float(np.mean(errors < 10)),
+        median_ms=float(np.median([s.ms for s in scores])))
