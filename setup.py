@@ -16,6 +16,7 @@ NODES = (
     "velocity_observer",
     "position_controller",
     "radio_bridge",
+    "mission_node",
     "sim_node",
     "bag_recorder",
     "bag_player",

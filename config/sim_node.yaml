@@ -174,3 +174,12 @@ sim_node:
       publish_images: false
       # physics waits for each frame to be rendered (every frame is taken, repeatable; lowers the real-time factor)
       lockstep: false
+    lockstep:
+      # physics waits for the ground station's commands
+      enabled: false
+      # command topic whose header stamps (the state each command was computed from) pace the physics; the command itself still arrives over the radio link
+      command_topic: cmd/attitude_thrust
+      # how far simulated time may run ahead of the newest command's stamp [s] (range 0.001 .. 1.0)
+      max_lead_s: 0.05
+      # after this much wall time without a new command the sim runs on freely (paced at least to real time) until commands resume: a dead controller must not freeze the world [s] (range 0.01 .. 60.0)
+      wall_timeout_s: 0.5

@@ -30,6 +30,7 @@ NODES: tuple[NodeSpec, ...] = (
     NodeSpec("velocity_observer", "mocap pose -> position/velocity (observer or Kalman)"),
     NodeSpec("position_controller", "200 Hz position control -> attitude/thrust command"),
     NodeSpec("radio_bridge", "attitude/thrust command -> DSM2 or MAVLink radio link"),
+    NodeSpec("mission_node", "the corridor mission: arm, take off, corridor, land"),
     NodeSpec("sim_node", "PyBullet vehicle, corridor and MOCA room behind real wire protocols"),
     NodeSpec("bag_recorder", "record topics to MCAP (rosbag2 layout)"),
     NodeSpec("bag_player", "play an MCAP bag back with its timing and /clock"),

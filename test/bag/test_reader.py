@@ -160,3 +160,30 @@ def test_metadata_listing_a_missing_file(sample_bag: Any) -> None:
     (path / "split2_1.mcap").unlink()
     with pytest.raises(BagFormatError, match="lists missing files"):
         BagReader(path)
+
+
+def test_unchunked_file_from_another_writer_is_summarised_by_scanning(tmp_path: Path) -> None:
+    """rosbag2's `fastwrite` preset writes no chunks (and so no message indexes)."""
+    from mcap.writer import Writer as McapWriter
+    from rclpy.serialization import serialize_message
+
+    from uav_corridor.bag.definitions import message_definition
+    from uav_corridor.bag.samples import pose_message
+
+    path = tmp_path / "flat.mcap"
+    with path.open("wb") as f:
+        writer = McapWriter(f, use_chunking=False)
+        writer.start(profile="ros2", library="fastwrite")
+        schema = writer.register_schema("geometry_msgs/msg/PoseStamped", "ros2msg",
+                                        message_definition("geometry_msgs/msg/PoseStamped")
+                                        .encode())
+        channel = writer.register_channel("/pose", "cdr", schema)
+        for i in range(5):
+            writer.add_message(channel, T0_NS + i * 1000, serialize_message(
+                pose_message(i, T0_NS)), T0_NS + i * 1000)
+        writer.finish()
+    summary = BagReader(path).summary()
+    assert not summary.problems and summary.chunk_count == 0
+    assert (summary.start_ns, summary.end_ns, summary.message_count) == (
+        T0_NS, T0_NS + 4000, 5)
+    assert len(list(BagReader(path).read())) == 5

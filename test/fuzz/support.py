@@ -42,25 +42,15 @@ class Finding:
 #: Bugs found by this suite and reported (docs/reliability.md "Findings"); each one also has an
 #: xfail(strict=True) regression test in test_findings.py that turns red once it is fixed.
 FINDINGS = (
-    Finding("F1", "vision.CameraModel.load", r"UnicodeDecodeError",
-            "vision/camera.py CameraModel.load: non-UTF-8 file"),
-    Finding("F2", "vision.CameraModel.load", r"RecursionError",
-            "vision/camera.py CameraModel.load: deeply nested YAML"),
-    Finding("F3", "vision.CameraModel.load", r"OverflowError",
-            "vision/camera.py from_camera_info_dict: .inf size or huge integer"),
-    Finding("F4", "vision.CameraModel.load", r"AttributeError",
-            "vision/camera.py from_camera_info_dict: distortion_coefficients not a mapping"),
-    Finding("F5", "vision.CameraModel.load", r"error: OpenCV.*distCoeffs",
-            "vision/camera.py: distortion vector of a length OpenCV rejects is accepted"),
     Finding("G1", "graph.load_graph", r"UnicodeDecodeError",
             "graph/spec.py load_graph: non-UTF-8 file"),
     Finding("G2", "graph.load_graph", r"RecursionError",
             "graph/spec.py load_graph: deeply nested YAML"),
     Finding("G3", "graph.load_graph", r"TypeError: '<' not supported",
             "graph/spec.py parse_graph: non-string keys next to unknown keys"),
-    Finding("G4", "graph.load_graph", r"PropertyViolation: (invalid node name|namespace)",
+    Finding("G4", "graph.load_graph", r"PropertyViolationError: (invalid node name|namespace)",
             "graph/spec.py: names/namespaces with a trailing newline accepted"),
-    Finding("G5", "graph.load_graph", r"PropertyViolation: environment",
+    Finding("G5", "graph.load_graph", r"PropertyViolationError: environment",
             "graph/spec.py: environment with '=' or NUL accepted"),
 )
 

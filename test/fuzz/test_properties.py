@@ -28,7 +28,7 @@ from uav_corridor.protocols.mavlink import GroundStation, summarise
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.mavlink_vehicle import MavlinkVehicle
 from uav_corridor.sim.radio import DsmReceiver
-from uav_corridor.util.fuzz import Failure, write_small_bag
+from uav_corridor.util.fuzz import Failure, PropertyViolationError, write_small_bag
 from uav_corridor.vision.camera import CameraInfoError, CameraModel
 
 from .support import fuzz_settings, known
@@ -56,7 +56,8 @@ vicon_items = st.tuples(
 @fuzz_settings(400)
 @given(st.integers(0, 2**32 - 1), st.lists(vicon_items, max_size=6), st.integers(0, 6),
        st.sampled_from([0, 0, 1024, 100]))
-def test_vicon_structured_datagrams(fuzz_cases: collections.Counter, frame: int, items: list, declared_extra: int, pad_to: int) -> None:
+def test_vicon_structured_datagrams(fuzz_cases: collections.Counter, frame: int, items: list,
+                                    declared_extra: int, pad_to: int) -> None:
     fuzz_cases["vicon.decode (hypothesis)"] += 1
     data = struct.pack("<IB", frame, min(255, len(items) + declared_extra % 2))
     for item_id, size, name, values in items:
@@ -78,7 +79,9 @@ def test_vicon_structured_datagrams(fuzz_cases: collections.Counter, frame: int,
 @fuzz_settings(150)
 @given(st.lists(st.tuples(senders, st.integers(-1500, 1500), st.booleans(),
                           st.sampled_from([0.0, 0.01, -1.0, 1e9])), min_size=1, max_size=40))
-def test_mocap_stream_counts_every_datagram_once_and_honours_the_allow_list(fuzz_cases: collections.Counter, events: list) -> None:
+def test_mocap_stream_counts_every_datagram_once_and_honours_the_allow_list(
+        fuzz_cases: collections.Counter,
+        events: list) -> None:
     fuzz_cases["mocap.stream (hypothesis)"] += len(events)
     stream = MocapStream(MocapStreamConfig(allowed_senders=("127.0.0.1",)))
     frame, t_s = 5000, 0.0
@@ -105,7 +108,9 @@ def test_mocap_stream_counts_every_datagram_once_and_honours_the_allow_list(fuzz
 @fuzz_settings(400)
 @given(st.integers(0, 255), st.sampled_from([0x01, 0x12, 0xA2, 0xB2]),
        st.lists(st.integers(0, 0xFFFF), min_size=7, max_size=7), senders)
-def test_dsm_receiver_any_frame_with_a_known_system_byte(fuzz_cases: collections.Counter, fades: int, system: int, words: list[int], sender: str) -> None:
+def test_dsm_receiver_any_frame_with_a_known_system_byte(fuzz_cases: collections.Counter,
+                                                         fades: int, system: int,
+                                                         words: list[int], sender: str) -> None:
     fuzz_cases["sim.radio.DsmReceiver (hypothesis)"] += 1
     receiver = DsmReceiver(StickMapping())
     frame = bytes([fades, system]) + struct.pack(">7H", *words)
@@ -123,7 +128,9 @@ def test_dsm_receiver_any_frame_with_a_known_system_byte(fuzz_cases: collections
 @fuzz_settings(200)
 @given(st.lists(st.binary(min_size=16, max_size=16), min_size=1, max_size=30),
        st.floats(0.0, 30_000.0), st.floats(-1e12, 1e12))
-def test_dsm_stream_decoder_with_any_frame_timing(fuzz_cases: collections.Counter, frames: list[bytes], period_us: float, start_us: float) -> None:
+def test_dsm_stream_decoder_with_any_frame_timing(fuzz_cases: collections.Counter,
+                                                  frames: list[bytes], period_us: float,
+                                                  start_us: float) -> None:
     fuzz_cases["dsm.stream (hypothesis)"] += len(frames)
     decoder = dsm.DsmStreamDecoder()
     for k, frame in enumerate(frames):
@@ -140,7 +147,10 @@ GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 @fuzz_settings(400)
 @given(st.integers(0, 255), st.integers(0, 255),
        st.lists(any_float32, min_size=4, max_size=4), any_float32, any_float32, st.booleans())
-def test_vehicle_set_attitude_target_with_hostile_fields(fuzz_cases: collections.Counter, target: int, mask: int, q: list[float], yaw_rate: float, thrust: float, v1: bool) -> None:
+def test_vehicle_set_attitude_target_with_hostile_fields(fuzz_cases: collections.Counter,
+                                                         target: int, mask: int, q: list[float],
+                                                         yaw_rate: float, thrust: float,
+                                                         v1: bool) -> None:
     fuzz_cases["sim.MavlinkVehicle (hypothesis)"] += 1
     vehicle = MavlinkVehicle(StickMapping())
     GCS.WIRE_PROTOCOL_VERSION = "1.0" if v1 else "2.0"
@@ -159,7 +169,9 @@ def test_vehicle_set_attitude_target_with_hostile_fields(fuzz_cases: collections
 @fuzz_settings(300)
 @given(st.lists(st.integers(-32768, 32767), min_size=4, max_size=4), st.integers(0, 65535),
        any_float32, st.sampled_from(["127.0.0.1", "127.0.0.2"]))
-def test_vehicle_manual_control_and_arming_with_any_values(fuzz_cases: collections.Counter, axes: list[int], buttons: int, param1: float, sender: str) -> None:
+def test_vehicle_manual_control_and_arming_with_any_values(fuzz_cases: collections.Counter,
+                                                           axes: list[int], buttons: int,
+                                                           param1: float, sender: str) -> None:
     fuzz_cases["sim.MavlinkVehicle (hypothesis)"] += 1
     vehicle = MavlinkVehicle(StickMapping())
     data = bytes(GCS.manual_control_encode(1, *axes, buttons).pack(GCS))
@@ -178,7 +190,10 @@ def test_vehicle_manual_control_and_arming_with_any_values(fuzz_cases: collectio
 @fuzz_settings(300)
 @given(st.integers(0, 255), st.integers(0, 255), st.integers(0, 255),
        st.lists(any_float32, min_size=6, max_size=6), st.binary(max_size=40))
-def test_ground_station_telemetry_with_hostile_fields(fuzz_cases: collections.Counter, mav_type: int, autopilot: int, base_mode: int, attitude: list[float], garbage: bytes) -> None:
+def test_ground_station_telemetry_with_hostile_fields(fuzz_cases: collections.Counter,
+                                                      mav_type: int, autopilot: int,
+                                                      base_mode: int, attitude: list[float],
+                                                      garbage: bytes) -> None:
     fuzz_cases["mavlink.GroundStation (hypothesis)"] += 1
     vehicle = apm.MAVLink(None, srcSystem=1, srcComponent=1)
     station = GroundStation(None, target_system=0)
@@ -188,7 +203,7 @@ def test_ground_station_telemetry_with_hostile_fields(fuzz_cases: collections.Co
     station.receive(garbage, 5.5)
     summary = summarise(station, 6.0)
     assert summary["link"] in ("waiting", "connected")
-    assert station.stats.messages >= 2
+    assert station.stats.by_type["HEARTBEAT"] == 1  # (garbage may delay what follows: M1)
 
 
 # --- YAML files --------------------------------------------------------------------------------
@@ -204,7 +219,8 @@ CAMERA = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240).to_camera_info_dict()
 @fuzz_settings(500)
 @given(st.dictionaries(st.sampled_from(sorted(CAMERA)), yaml_value, max_size=4),
        st.lists(st.sampled_from(sorted(CAMERA)), max_size=2))
-def test_camera_info_dict_with_any_values(fuzz_cases: collections.Counter, replaced: dict, removed: list) -> None:
+def test_camera_info_dict_with_any_values(fuzz_cases: collections.Counter, replaced: dict,
+                                          removed: list) -> None:
     fuzz_cases["vision.CameraModel.from_camera_info_dict (hypothesis)"] += 1
     data = {k: v for k, v in {**CAMERA, **replaced}.items() if k not in removed}
     try:
@@ -231,7 +247,8 @@ node_entry = st.fixed_dictionaries({"node": st.sampled_from(["mocap_bridge", "si
 @given(st.lists(node_entry, min_size=1, max_size=3),
        st.dictionaries(st.text(max_size=4), st.text(max_size=4), max_size=2),
        st.dictionaries(st.integers(0, 2) | st.sampled_from(["colour"]), st.none(), max_size=2))
-def test_graph_with_hostile_entries(fuzz_cases: collections.Counter, nodes: list, environment: dict, extra: dict) -> None:
+def test_graph_with_hostile_entries(fuzz_cases: collections.Counter, nodes: list,
+                                    environment: dict, extra: dict) -> None:
     fuzz_cases["graph.parse_graph (hypothesis)"] += 1
     data = {"graph": "g", "nodes": nodes, "environment": environment, **extra}
     try:
@@ -243,12 +260,12 @@ def test_graph_with_hostile_entries(fuzz_cases: collections.Counter, nodes: list
         return
     for node in spec.nodes:
         if "\n" in node.name or "\n" in node.namespace:
-            tolerate_known("graph.load_graph", AssertionError(
-                f"PropertyViolation: invalid node name {node.name!r}"))
+            tolerate_known("graph.load_graph", PropertyViolationError(
+                f"invalid node name {node.name!r}"))
     for key, value in spec.environment.items():
         if "=" in key or "\0" in key + value or not key:
-            tolerate_known("graph.load_graph", AssertionError(
-                f"PropertyViolation: environment {spec.environment!r}"))
+            tolerate_known("graph.load_graph", PropertyViolationError(
+                f"environment {spec.environment!r}"))
 
 
 # --- MCAP ----------------------------------------------------------------------------------------

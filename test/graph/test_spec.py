@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
@@ -72,10 +73,8 @@ yaml_values = st.recursive(
 @settings(max_examples=300, deadline=None)
 @given(yaml_values)
 def test_loader_never_fails_other_than_cleanly(data: object) -> None:
-    try:
+    with contextlib.suppress(GraphFileError):
         parse_graph(data, DIRS)
-    except GraphFileError:
-        pass
 
 
 @settings(max_examples=100, deadline=None)
@@ -85,7 +84,5 @@ def test_arbitrary_text_files_fail_cleanly(text: str) -> None:
         data = yaml.safe_load(text)
     except yaml.YAMLError:
         return
-    try:
+    with contextlib.suppress(GraphFileError):
         parse_graph(data, DIRS)
-    except GraphFileError:
-        pass

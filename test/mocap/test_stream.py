@@ -91,17 +91,22 @@ def test_ros_name(name: str, token: str) -> None:
     assert ros_name(name) == token
 
 
-def test_frame_clock_stamps_are_free_of_arrival_jitter() -> None:
+@pytest.mark.parametrize("delays", ["late", "both"])
+def test_frame_clock_stamps_are_free_of_arrival_jitter(delays: str) -> None:
+    """Arrivals jitter by several ms (late only on a wall clock; both ways under a stale
+    sim-time clock): the stamps keep the 10 ms frame spacing and sit at the mean delay."""
     rng = np.random.default_rng(1)
+    low = 0.001 if delays == "late" else -0.004
     stream = MocapStream(MocapStreamConfig(frame_rate_hz=100.0))
-    receive = 50.0 + np.arange(300) * 0.01 + rng.uniform(0.001, 0.008, 300)  # delay + jitter
-    stamps = [stream.ingest(datagram(1000 + i, UAV), "127.0.0.1", t)[0].measurement.stamp_s
-              for i, t in enumerate(receive)]
-    spacing = np.diff(stamps[100:])
-    assert np.abs(spacing - 0.01).max() < 2e-4
-    assert np.std(spacing) < 0.05 * np.std(np.diff(receive[100:]))  # arrivals jitter 2 ms
-    assert all(s <= r + 1e-9 for s, r in zip(stamps, receive, strict=True))
-    assert receive[-1] - stamps[-1] < 0.002  # the least-delayed arrival sets the offset
+    jitter = rng.uniform(low, 0.008, 600)
+    receive = 50.0 + np.arange(600) * 0.01 + jitter
+    stamps = np.array([stream.ingest(datagram(1000 + i, UAV), "127.0.0.1", t)[0]
+                       .measurement.stamp_s for i, t in enumerate(receive)])
+    spacing = np.diff(stamps[300:])
+    assert np.abs(spacing - 0.01).max() < 1.5e-4
+    assert np.std(spacing) < 0.02 * np.std(np.diff(receive[300:]))
+    nominal = 50.0 + np.arange(600) * 0.01
+    assert abs(np.mean(stamps[300:] - nominal[300:]) - np.mean(jitter)) < 0.001
 
 
 def test_frame_clock_restarts_when_time_jumps() -> None:

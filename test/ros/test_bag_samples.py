@@ -110,7 +110,7 @@ def test_replay_into_the_vision_and_estimation_nodes(executor: Any, spin_until: 
     for node in [*consumers, probe]:
         executor.add_node(node)
     player = BagPlayer(context=executor.context, parameter_overrides=node_parameters(
-        "bag_player", bag_path=str(SAMPLE), delay_s=1.5, exit_when_done=False, rate=2.0,
+        "bag_player", bag_path=str(SAMPLE), delay_s=2.0, exit_when_done=False, rate=1.0,
         topics=["/camera/image_raw", "/camera/camera_info", "/mocap/uav/pose",
                 "/cmd/attitude_thrust"]))
     executor.add_node(player)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import pytest
 import yaml
 
-from uav_corridor.util.config import check_ranges, defaults, flatten, param
+from uav_corridor.util.config import build, check_ranges, defaults, flatten, param
 from uav_corridor.util.config_yaml import parameter_file
 
 
@@ -48,3 +48,12 @@ def test_parameter_file_round_trips_and_documents_each_parameter() -> None:
     assert "# frame rate [Hz] (range 1.0 .. 120.0)" in text
     assert "# mode (one of: a, b)" in text
     assert yaml.safe_load(text) == {"my_node": {"ros__parameters": defaults(Outer)}}
+
+
+def test_build_from_a_nested_mapping() -> None:
+    built = build(Outer, {"rate_hz": 10.0, "names": ["a"], "inner": {"threshold_px": 3.0}})
+    assert built == Outer(rate_hz=10.0, names=("a",), inner=Inner(threshold_px=3.0))
+    with pytest.raises(ValueError, match="unknown Outer fields"):
+        build(Outer, {"colour": 1})
+    with pytest.raises(ValueError, match="above its maximum"):
+        build(Outer, {"inner": {"threshold_px": 30.0}})

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_corridor.vision import CameraModel
+from uav_corridor.vision import CameraInfoError, CameraModel
 
 
 @settings(max_examples=50, deadline=None)
@@ -36,3 +37,46 @@ def test_undistort_pixels_honours_the_lens() -> None:
     assert np.allclose(cam.undistort_pixels(centre), centre, atol=1e-6)
     # barrel distortion pulled the corner in: undistorting pushes it out
     assert np.all(np.abs(cam.undistort_pixels(corner) - centre) > np.abs(corner - centre))
+
+
+BASE = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240).to_camera_info_dict()
+
+
+@pytest.mark.parametrize(("override", "match"), [
+    ({"image_width": float("inf")}, "invalid camera_info"),
+    ({"image_width": 1.7}, "integer"),
+    ({"image_height": True}, "integer"),
+    ({"camera_matrix": {"data": [10**400, 0, 1, 0, 1, 1, 0, 0, 1]}}, "invalid camera_info"),
+    ({"camera_matrix": [200, 0, 1]}, "invalid camera_info"),
+    ({"distortion_coefficients": [0.1, 0.2]}, "distortion"),
+    ({"distortion_coefficients": {"data": [0.1] * 3}}, "distortion"),
+    ({"distortion_model": "equidistant", "distortion_coefficients": {"data": [0.1] * 5}},
+     "distortion"),
+    ({"distortion_model": "fisheye9"}, "distortion model"),
+])
+def test_unusable_camera_info_is_a_camera_info_error(override: dict, match: str) -> None:
+    with pytest.raises(CameraInfoError, match=match):
+        CameraModel.from_camera_info_dict({**BASE, **override})
+
+
+@pytest.mark.parametrize(("content", "match"), [
+    (b"image_width: 320\n\xff\xfe\n", "UTF-8"),
+    (b"camera_matrix: " + b"[" * 2000, "camera_info"),
+    (b"a: [1, 2", "not valid YAML"),
+    (b"- 1\n- 2\n", "mapping"),
+])
+def test_unreadable_camera_info_files(tmp_path, content: bytes, match: str) -> None:
+    path = tmp_path / "camera.yaml"
+    path.write_bytes(content)
+    with pytest.raises(CameraInfoError, match=match):
+        CameraModel.load(path)
+
+
+def test_valid_lens_models_round_trip(tmp_path) -> None:
+    for model, coeffs in (("plumb_bob", (0.1, -0.05, 0.001, 0.0, 0.01)),
+                          ("rational_polynomial", (0.1,) * 8), ("equidistant", (0.01,) * 4)):
+        cam = CameraModel(300.0, 300.0, 320.0, 240.0, 640, 480, coeffs, model)
+        cam.save(tmp_path / "c.yaml")
+        assert CameraModel.load(f"file://{tmp_path / 'c.yaml'}") == cam
+        assert cam.undistort_pixels(np.array([[10.0, 10.0]])).shape == (1, 2)
+    assert CameraModel(200.0, 200.0, 10.0, 10.0, np.int64(20), 20.0).width == 20

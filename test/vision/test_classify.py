@@ -23,7 +23,7 @@ def _segments(angles_deg: list[float], length: float = 40.0) -> np.ndarray:
 @pytest.mark.parametrize("roll_deg", [-20.0, -8.0, 0.0, 5.0, 20.0])
 def test_split_follows_the_vertical_peak_under_roll(roll_deg: float) -> None:
     # a vertical cluster (many, long), a horizontal pair and diagonals, all rolled
-    base = [90, 91, 89, 90.5, 92, 88] + [0, 1] + [35, 140, 60]
+    base = [90, 91, 89, 90.5, 92, 88, 0, 1, 35, 140, 60]
     lines = _segments([a + roll_deg for a in base])
     lines[:6] = _segments([a + roll_deg for a in base[:6]], length=120.0)
     labels, theta_v = classify(lines, ClassifyParams())

@@ -156,7 +156,7 @@ def test_tiny_image_is_reported_not_raised() -> None:
 ])
 def test_bad_intrinsics_are_rejected(bad: dict) -> None:
     values = dict(fx=200.0, fy=200.0, cx=159.5, cy=119.5) | bad
-    with pytest.raises(ValueError, match="finite|positive"):
+    with pytest.raises(ValueError, match=r"finite|positive"):
         CameraModel(values["fx"], values["fy"], values["cx"], values["cy"], 320, 240)
 
 

@@ -13,13 +13,13 @@ from scipy.spatial.transform import Rotation
 from uav_corridor.vision import Axis, CameraModel, ClassifyParams, RansacParams
 from uav_corridor.vision.classify import classify
 from uav_corridor.vision.synthetic import rotation_from_attitude
+from uav_corridor.vision.validation import rotation_error_deg
 from uav_corridor.vision.vanishing import (
     ManhattanSearch,
     _solve3,
     corridor_axes,
     plane_normals,
 )
-from uav_corridor.vision.validation import rotation_error_deg
 
 CAMERA = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240)
 

@@ -73,7 +73,7 @@ def test_estimate_with_intrinsics_and_parameters(images: list[Path], capsys) -> 
     (["validate", "--yud", "/nonexistent/yud"], "cannot read"),
 ])
 def test_user_errors_are_one_line_and_exit_2(argv: list[str], message: str, capsys) -> None:
-    code, out, err = run_cli(argv, capsys)
+    code, _out, err = run_cli(argv, capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
 
 

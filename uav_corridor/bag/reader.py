@@ -256,6 +256,9 @@ class BagReader:
                             times = [t for t, _ in index.records]
                             first[cid] = min(first.get(cid, min(times)), min(times))
                             last[cid] = max(last.get(cid, max(times)), max(times))
+                counts = summary.statistics.channel_message_counts
+                if any(counts.get(cid, 0) and cid not in first for cid in channels):
+                    return False  # no message index (an unchunked file): scan it instead
                 distro = next((m.metadata.get("ROS_DISTRO", "") for m in reader.iter_metadata()
                                if m.name == METADATA_RECORD), "")
         except (OSError, *_DAMAGE):
@@ -264,7 +267,6 @@ class BagReader:
         tally.ros_distro = tally.ros_distro or distro
         tally.chunks += len(summary.chunk_indexes)
         tally.compression.update(c.compression or "none" for c in summary.chunk_indexes)
-        counts = summary.statistics.channel_message_counts
         for cid, info in channels.items():
             tally.channels.setdefault(info.topic, info)
             tally.add(info.topic, counts.get(cid, 0), first.get(cid, 0), last.get(cid, 0))

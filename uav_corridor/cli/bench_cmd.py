@@ -22,6 +22,8 @@ BENCHES: dict[str, tuple[str, str]] = {
             "physics and simulator step times, real-time factor with/without the camera"),
     "vision": ("uav_corridor.vision.bench",
                "corridor vision per frame vs line detection alone (320x240, 640x480)"),
+    "fuzz": ("uav_corridor.util.fuzz_bench",
+             "every parser of outside data under N fuzz cases: counts, failures, slowest"),
 }
 
 

@@ -23,6 +23,8 @@ class Command:
 COMMANDS: tuple[Command, ...] = (
     Command("nodes", "uav_corridor.cli.nodes_cmd", "list the node executables"),
     Command("run", "uav_corridor.cli.run_cmd", "run one node like `ros2 run` (--ros-args ...)"),
+    Command("demo", "uav_corridor.cli.demo_cmd",
+            "fly the closed-loop corridor mission in the simulator and write a flight report"),
     Command("up", "uav_corridor.cli.up_cmd",
             "start a graph file's nodes, each its own process (like ros2 launch)"),
     Command("params", "uav_corridor.cli.params_cmd",

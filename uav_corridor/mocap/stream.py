@@ -56,25 +56,25 @@ class MocapStreamConfig:
 class FrameClock:
     """Capture times from frame numbers: t = frame * period + offset.
 
-    The offset follows the least-delayed arrival: each frame it may creep up by
-    `drift_ppm` (so a clock drifting against ours is followed) and it drops at once to any
-    smaller (receive time - frame * period). So the stamps keep the mocap system's own frame
-    spacing instead of the jitter of the network, the receiving process and (under
-    use_sim_time) the granularity of /clock. Time going backwards or an offset jump of more
-    than `max_jump_s` (bag loop, sim reset, Tracker restart) starts over.
+    The offset (the typical delay between a frame's nominal time and its arrival) is an
+    exponential average of (receive time - frame * period) whose steps are clipped to
+    `max_step_s`, so single late or early arrivals barely move it. The stamps keep the mocap
+    system's own frame spacing instead of the jitter of the network, the receiving process
+    and, under use_sim_time, the staleness of the local /clock (which can make a receive time
+    earlier than the capture, so no one-sided bound such as a minimum would be safe). A
+    jump of more than `max_jump_s` (bag loop, sim reset, Tracker restart) starts over.
     """
 
-    def __init__(self, period_s: float, drift_ppm: float = 200.0,
+    def __init__(self, period_s: float, gain: float = 0.02, max_step_s: float = 0.005,
                  max_jump_s: float = 0.5) -> None:
         self.period_s = period_s
-        self.creep_s = period_s * drift_ppm * 1e-6
+        self.gain = gain
+        self.max_step_s = max_step_s
         self.max_jump_s = max_jump_s
         self._offset: float | None = None
-        self._last_frame: int | None = None
 
     def reset(self) -> None:
         self._offset = None
-        self._last_frame = None
 
     def stamp(self, frame_number: int, receive_time_s: float) -> float:
         nominal = frame_number * self.period_s
@@ -82,9 +82,8 @@ class FrameClock:
         if self._offset is None or abs(measured - self._offset) > self.max_jump_s:
             self._offset = measured
         else:
-            frames = frame_number - (self._last_frame or frame_number)
-            self._offset = min(self._offset + max(frames, 0) * self.creep_s, measured)
-        self._last_frame = frame_number
+            error = max(-self.max_step_s, min(self.max_step_s, measured - self._offset))
+            self._offset += self.gain * error
         return nominal + self._offset
 
 

@@ -24,7 +24,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 HEADER = struct.Struct("<IB")
 ITEM_HEADER = struct.Struct("<BH")

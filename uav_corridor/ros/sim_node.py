@@ -18,7 +18,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, Joy
 from std_srvs.srv import Trigger
 
 from uav_corridor.ros import qos, topics
@@ -28,12 +28,13 @@ from uav_corridor.ros.conversions import (
     ground_truth_to_odometry,
     model_to_camera_info,
     s_to_stamp,
+    stamp_to_s,
 )
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
 from uav_corridor.sim.config import SimConfig
-from uav_corridor.sim.simulation import Pacer, Simulation, StepOutput
+from uav_corridor.sim.simulation import Lockstep, Pacer, Simulation, StepOutput
 from uav_corridor.util.health import Level
 
 CAMERA_FRAME = "camera_optical_frame"
@@ -56,6 +57,10 @@ class SimNode(Node):
                                                    qos.SENSOR_DATA)
         self.create_service(Trigger, topics.SRV_SIM_RESET, self._on_reset)
         self._lock = threading.Lock()
+        lock = self.config.lockstep
+        self.lockstep = Lockstep(lock.max_lead_s, lock.wall_timeout_s) if lock.enabled else None
+        if self.lockstep is not None:  # for its timing only: the command comes by radio
+            self.create_subscription(Joy, lock.command_topic, self._on_command, qos.COMMAND)
         self._stop = threading.Event()
         self._error = ""
         self._camera_reported = False
@@ -76,11 +81,29 @@ class SimNode(Node):
 
     # --- the simulation thread -------------------------------------------------------------
 
+    def _on_command(self, msg: Joy) -> None:
+        self.lockstep.note_command(stamp_to_s(msg.header.stamp))
+
+    def _wait_for_ground_station(self, t: float) -> bool:
+        """Lockstep: hold physics while it is ahead of the commands. True if it waited."""
+        waited = False
+        while self.lockstep.must_wait(t) and not self._stop.is_set():
+            waited = True
+            time.sleep(0.0002)
+        if waited:
+            self.lockstep.waits += 1
+        return waited
+
     def _run(self) -> None:
-        pacer = Pacer(self.config.real_time_factor)
+        rtf = self.config.real_time_factor
+        pacer = Pacer(rtf)
+        free_pacer = Pacer(max(rtf, 1.0))  # lockstep disengaged: never faster than real time
         clock_steps = self.sim.clock_steps
+        was_free = False
         try:
             while not self._stop.is_set():
+                if self.lockstep is not None:
+                    self._wait_for_ground_station(self.sim.time_s)
                 with self._lock:
                     out = self.sim.step()
                     t, k = self.sim.time_s, self.sim.step_index
@@ -91,7 +114,11 @@ class SimNode(Node):
                 if self.sim.camera_error and not self._camera_reported:
                     self._camera_reported = True
                     self.get_logger().error(f"camera stopped: {self.sim.camera_error}")
-                pacer.wait(t)
+                free = self.lockstep is not None and not self.lockstep.engaged()
+                if free != was_free:
+                    (free_pacer if free else pacer).reset()
+                    was_free = free
+                (free_pacer if free else pacer).wait(t)
         except (OSError, RuntimeError, ValueError) as exc:
             self._error = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"simulation stopped: {self._error}")
@@ -134,6 +161,10 @@ class SimNode(Node):
             camera = self.sim.camera
             times = sorted(camera.render_times_s) if camera is not None else []
         extra = {key: str(value) for key, value in counters.items()}
+        if self.lockstep is not None:
+            extra.update({"lockstep waits": str(self.lockstep.waits),
+                          "lockstep timeouts": str(self.lockstep.timeouts),
+                          "lockstep engaged": str(self.lockstep.engaged())})
         extra.update({"sim time (s)": f"{sim_t:.3f}", "real-time factor": f"{rtf:.2f}",
                       "armed": str(state.armed), "failsafe": str(state.failsafe),
                       "radio link": state.source if state.link else "none"})

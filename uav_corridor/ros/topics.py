@@ -42,10 +42,14 @@ COMMAND = "cmd/attitude_thrust"  # sensor_msgs/Joy, layout in conversions.COMMAN
 GOAL = "controller/goal"  # geometry_msgs/PoseStamped, hover target in "world"
 PATH = "controller/path"  # nav_msgs/Path, waypoints in "world"
 CONTROLLER_PHASE = "controller/phase"  # std_msgs/String, latched
+CONTROLLER_SETPOINT = "controller/setpoint"  # geometry_msgs/PoseStamped, the reference, world
 SRV_ARM = "controller/arm"  # std_srvs/SetBool
 SRV_TAKEOFF = "controller/takeoff"  # std_srvs/Trigger
 SRV_LAND = "controller/land"  # std_srvs/Trigger
 SRV_FOLLOW_CORRIDOR = "controller/follow_corridor"  # std_srvs/Trigger
+
+# mission_node
+MISSION_PHASE = "mission/phase"  # std_msgs/String, latched: "<phase>" or "failed: <reason>"
 
 # sim_node
 SIM_GROUND_TRUTH = "sim/ground_truth"  # nav_msgs/Odometry, world -> base_link

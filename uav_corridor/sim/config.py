@@ -90,6 +90,24 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class LockstepConfig:
+    """Keep the simulation from running ahead of the ground station (fast mode on a loaded
+    machine): physics waits while it is more than `max_lead_s` ahead of the state the newest
+    command was computed from."""
+
+    enabled: bool = param(False, "physics waits for the ground station's commands")
+    command_topic: str = param("cmd/attitude_thrust", "command topic whose header stamps "
+                               "(the state each command was computed from) pace the physics; "
+                               "the command itself still arrives over the radio link")
+    max_lead_s: float = param(0.05, "how far simulated time may run ahead of the newest "
+                              "command's stamp", min=0.001, max=1.0, unit="s")
+    wall_timeout_s: float = param(0.5, "after this much wall time without a new command the "
+                                  "sim runs on freely (paced at least to real time) until "
+                                  "commands resume: a dead controller must not freeze the "
+                                  "world", min=0.01, max=60.0, unit="s")
+
+
+@dataclass(frozen=True)
 class SimConfig:
     platform: str = param("micro_quad", "platform preset in config/platforms, or a YAML path")
     frame: str = param("", "rotor arrangement overriding the preset's (empty = preset's)",
@@ -122,6 +140,7 @@ class SimConfig:
     radio: RadioConfig = field(default_factory=RadioConfig)
     fc: FlightControllerConfig = field(default_factory=FlightControllerConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    lockstep: LockstepConfig = field(default_factory=LockstepConfig)
 
     def __post_init__(self) -> None:
         if len(self.start_position_m) != 3:

@@ -302,6 +302,10 @@ class Pacer:
         self._clock, self._sleep = clock, sleep
         self._anchor: tuple[float, float] | None = None
 
+    def reset(self) -> None:
+        """Forget the anchor (after another pacer or a lockstep held the loop)."""
+        self._anchor = None
+
     def wait(self, sim_time_s: float) -> None:
         if self.rtf <= 0:
             return
@@ -315,3 +319,48 @@ class Pacer:
             self._sleep(delay)
         elif delay < -self.max_lag_s:
             self._anchor = (now, sim_time_s)
+
+
+class Lockstep:
+    """Decides whether physics must wait for the ground station (see LockstepConfig).
+
+    Engaged from the first command on; disengaged while no new command has come for
+    `wall_timeout_s` of wall time (then the caller paces to real time at least).
+    """
+
+    def __init__(self, max_lead_s: float, wall_timeout_s: float,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.max_lead_s = max_lead_s
+        self.wall_timeout_s = wall_timeout_s
+        self._clock = clock
+        self._stamp_s: float | None = None
+        self._wall_s = 0.0
+        self.waits = 0
+        self.timeouts = 0
+        self._timed_out = False
+
+    def note_command(self, stamp_s: float) -> None:
+        if self._stamp_s is None or stamp_s > self._stamp_s:
+            self._stamp_s = stamp_s
+            self._wall_s = self._clock()
+            self._timed_out = False
+
+    def reset(self) -> None:
+        self._stamp_s = None
+
+    def engaged(self) -> bool:
+        if self._stamp_s is None:
+            return False
+        if self._clock() - self._wall_s > self.wall_timeout_s:
+            if not self._timed_out:
+                self._timed_out = True
+                self.timeouts += 1
+            return False
+        return True
+
+    def must_wait(self, sim_time_s: float) -> bool:
+        """True while physics at `sim_time_s` is too far ahead of the newest command."""
+        if not self.engaged():
+            return False
+        assert self._stamp_s is not None
+        return sim_time_s - self._stamp_s > self.max_lead_s

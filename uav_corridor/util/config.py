@@ -76,3 +76,24 @@ def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[name] = value
     return out
+
+
+def build(config_cls: type, values: dict[str, Any]) -> Any:
+    """A config instance from a (nested) mapping such as a parameter file's block; missing
+    fields keep their defaults, unknown keys raise ValueError."""
+    import typing
+
+    hints = typing.get_type_hints(config_cls)
+    names = {f.name for f in dataclasses.fields(config_cls)}
+    unknown = set(values) - names
+    if unknown:
+        raise ValueError(f"unknown {config_cls.__name__} fields: {sorted(unknown)}")
+    kwargs: dict[str, Any] = {}
+    for name, value in values.items():
+        if is_config(hints[name]):
+            kwargs[name] = build(hints[name], value or {})
+        else:
+            kwargs[name] = tuple(value) if isinstance(value, list) else value
+    config = config_cls(**kwargs)
+    check_ranges(config)
+    return config

@@ -11,7 +11,7 @@ A case ends in one of three ways:
 - **accepted**: the parser returned a result, and the result passed the target's property
   checks (finite values, values in range, every datagram counted once, ...);
 - **rejected**: the parser raised the typed error it documents (`Target.clean`);
-- **failure**: any other exception, or a `PropertyViolation` (a result that must not be).
+- **failure**: any other exception, or a `PropertyViolationError` (a result that must not be).
 
 `run_target(target, cases, seed)` gives a `TargetReport` (counts, failures with the input
 that caused them, the slowest case); the tests (`test/fuzz/`) run a bounded number of cases
@@ -43,13 +43,13 @@ YAML_SCALARS = (".nan", ".inf", "-.inf", "-1", "0", "1e400", "999999999999999999
                 "0x1F", "1.5", "'\\0'", "\"\\xff\"", "&a [*a]", "-0.0")
 
 
-class PropertyViolation(AssertionError):
+class PropertyViolationError(AssertionError):
     """A parser result that must not happen (non-finite value, out of range, miscounted)."""
 
 
 def require(condition: bool, text: str) -> None:
     if not condition:
-        raise PropertyViolation(text)
+        raise PropertyViolationError(text)
 
 
 def all_finite(values: Iterable[float]) -> bool:
@@ -595,7 +595,8 @@ def graph_file() -> Target:
         for node in spec.nodes:
             require(bool(name_ok.match(node.name)), f"invalid node name {node.name!r} accepted")
             require("\n" not in node.namespace, f"namespace {node.namespace!r} accepted")
-            require(all("\0" not in k + v and "=" not in k for k, v in spec.environment.items()),
+            require(all(k and "\0" not in k + v and "=" not in k
+                        for k, v in spec.environment.items()),
                     f"environment {spec.environment!r} cannot be passed to a process")
 
     return Target("graph.load_graph", "graph/spec.py load_graph()", generate, check,
@@ -629,10 +630,10 @@ def mcap_reader() -> Target:
     Properties: nothing but BagError escapes; what is read from a damaged copy was in the
     original (same topic and log time); a copy cut short yields a prefix of the original.
     """
+    import logging
+
     from uav_corridor.bag.errors import BagError
     from uav_corridor.bag.reader import BagReader
-
-    import logging
 
     scratch = _Scratch("mcap")
     reader_log = logging.getLogger("uav_corridor.bag.reader")

@@ -15,6 +15,9 @@ import numpy as np
 import yaml
 
 DISTORTION_MODELS = ("plumb_bob", "rational_polynomial", "equidistant")
+#: coefficient counts OpenCV accepts per model (0: no lens model)
+DISTORTION_LENGTHS = {"plumb_bob": (0, 4, 5, 8, 12, 14),
+                      "rational_polynomial": (0, 4, 5, 8, 12, 14), "equidistant": (0, 4)}
 
 
 class CameraInfoError(ValueError):
@@ -43,12 +46,23 @@ class CameraModel:
                 raise ValueError(f"camera {key} must be a finite number, got {value!r}")
         if self.fx <= 0 or self.fy <= 0:
             raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+        for key in ("width", "height"):
+            value = getattr(self, key)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                    value, (int, np.integer, float, np.floating)) or \
+                    not math.isfinite(value) or value != int(value):
+                raise ValueError(f"image {key} must be an integer, got {value!r}")
         if int(self.width) <= 0 or int(self.height) <= 0:
             raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
         if self.distortion_model not in DISTORTION_MODELS:
             raise ValueError(f"unsupported distortion model {self.distortion_model!r}")
         if not all(math.isfinite(float(d)) for d in self.distortion):
             raise ValueError("distortion coefficients must be finite")
+        lengths = DISTORTION_LENGTHS[self.distortion_model]
+        if len(self.distortion) not in lengths:
+            raise ValueError(f"{self.distortion_model} distortion needs "
+                             f"{' or '.join(map(str, lengths[1:]))} coefficients, got "
+                             f"{len(self.distortion)}")
         object.__setattr__(self, "distortion", tuple(float(d) for d in self.distortion))
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
@@ -130,18 +144,20 @@ class CameraModel:
             raise CameraInfoError("camera_info YAML must be a mapping")
         try:
             k = _matrix(data, "camera_matrix", 9)
-            width, height = int(data["image_width"]), int(data["image_height"])
+            width, height = data["image_width"], data["image_height"]
             dist_entry = data.get("distortion_coefficients") or {"data": []}
+            if not isinstance(dist_entry, dict):
+                raise ValueError("distortion_coefficients must be a mapping with 'data'")
             dist = tuple(float(d) for d in (dist_entry.get("data") or []))
             model = str(data.get("distortion_model") or "plumb_bob")
             name = str(data.get("camera_name") or "camera")
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise CameraInfoError(f"invalid camera_info: {exc}") from None
         if k[1] != 0.0 or k[3] != 0.0:
             raise CameraInfoError("camera_matrix must have zero skew and K[1,0] = 0")
         try:
             return cls(k[0], k[4], k[2], k[5], width, height, dist, model, name)
-        except ValueError as exc:
+        except (ValueError, OverflowError) as exc:
             raise CameraInfoError(f"invalid camera_info: {exc}") from None
 
     @classmethod
@@ -154,9 +170,13 @@ class CameraModel:
             raise CameraInfoError(f"unsupported camera_info URL scheme: {text}")
         path = Path(text).expanduser()
         try:
-            data = yaml.safe_load(path.read_text())
+            data = yaml.safe_load(path.read_text(encoding="utf-8"))
         except OSError as exc:
             raise CameraInfoError(f"cannot read camera_info {path}: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise CameraInfoError(f"camera_info {path} is not UTF-8 text") from None
+        except RecursionError:
+            raise CameraInfoError(f"camera_info {path} is nested too deeply") from None
         except yaml.YAMLError as exc:
             raise CameraInfoError(f"camera_info {path} is not valid YAML: {exc}") from None
         return cls.from_camera_info_dict(data)

@@ -1,5 +1,6 @@
 """Draw an estimate on its image: segments by the axis they support, the VPs, the principal
-lines and the offsets (for `uav-corridor estimate --overlay` and debug images)."""
+lines, the offsets (or the reason) and the histogram class counts (for `uav-corridor estimate
+--overlay` and the vanishing_point_node's debug image)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import cv2
 import numpy as np
 
 from uav_corridor.vision.camera import CameraModel
-from uav_corridor.vision.types import CorridorResult, RotationResult
+from uav_corridor.vision.types import CorridorResult, RotationResult, SegmentClass
 
 #: BGR colour per supported axis (ahead, left, up) and for outliers
 AXIS_COLOURS = ((0, 0, 255), (0, 200, 0), (255, 128, 0))
@@ -50,4 +51,9 @@ def draw(image: np.ndarray, result: CorridorResult | RotationResult, camera: Cam
         text = f"y_r {lateral:+.3f}  z_r {result.vertical:+.3f}"
     cv2.putText(out, text[:70], (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1,
                 cv2.LINE_AA)
+    counts = np.bincount(np.asarray(result.labels, np.intp), minlength=3)
+    legend = (f"classes V{counts[SegmentClass.VERTICAL]} H{counts[SegmentClass.HORIZONTAL]} "
+              f"D{counts[SegmentClass.DIAGONAL]}; axis: red ahead, green left, blue up")
+    cv2.putText(out, legend, (8, out.shape[0] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                (255, 255, 255), 1, cv2.LINE_AA)
     return out

@@ -188,17 +188,6 @@ class EstimatorParams:
 
 
 @dataclass(frozen=True, eq=False)
-class Segments:
-    """Detected segments: undistorted pixel end points and their histogram class."""
-
-    lines_px: np.ndarray  # (N, 4) float64: x1, y1, x2, y2
-    labels: np.ndarray    # (N,) int8 SegmentClass values
-
-    def __len__(self) -> int:
-        return len(self.lines_px)
-
-
-@dataclass(frozen=True, eq=False)
 class RotationResult:
     """Stage 1: segments, their classes, the Manhattan frame and the finite VP.
 

@@ -103,31 +103,29 @@ def random_cases(n: int, seed: int = 0, *, y_max: float = 0.6, z_max: float = 0.
 
 
 def sweep_cases(seed: int = 0, per_point: int = 3) -> dict[str, list[Case]]:
-    """One-parameter sweeps around a nominal case (moderate noise), for the report."""
+    """One-parameter sweeps (moderate noise unless noise is swept); the offsets that are not
+    swept are jittered by up to +-0.1 so each point sees several positions."""
     rng = np.random.default_rng(seed)
-
-    def jitter(case: Case, i: int) -> Case:
-        j = rng.uniform(-1.0, 1.0, 2) * (0.1, 0.1)
-        return replace(case, y_r=float(np.clip(case.y_r + j[0], -0.9, 0.9)),
-                       z_r=float(np.clip(case.z_r + j[1], -0.9, 0.9)), seed=seed * 7919 + i)
-
-    sweeps: dict[str, list[Case]] = {}
     grid = {
-        "y_r": [Case(y_r=v) for v in np.linspace(-0.8, 0.8, 9)],
-        "z_r": [Case(z_r=v) for v in np.linspace(-0.8, 0.8, 9)],
+        "y_r": [Case(y_r=float(v)) for v in np.linspace(-0.8, 0.8, 9)],
+        "z_r": [Case(z_r=float(v)) for v in np.linspace(-0.8, 0.8, 9)],
         "yaw_deg": [Case(yaw_rad=math.radians(v)) for v in np.linspace(-30, 30, 7)],
         "pitch_deg": [Case(pitch_rad=math.radians(v)) for v in np.linspace(-20, 20, 9)],
         "roll_deg": [Case(roll_rad=math.radians(v)) for v in np.linspace(-20, 20, 9)],
         "noise": [Case(noise=v) for v in ("none", "low", "moderate", "high")],
     }
+    sweeps: dict[str, list[Case]] = {}
     count = 0
     for name, cases in grid.items():
         sweeps[name] = []
         for case in cases:
             for _ in range(per_point):
                 count += 1
-                sweeps[name].append(jitter(case, count) if name != "noise" else
-                                    replace(jitter(case, count), noise=case.noise))
+                dy, dz = rng.uniform(-0.1, 0.1, 2)
+                sweeps[name].append(replace(
+                    case, y_r=case.y_r if name == "y_r" else float(case.y_r + dy),
+                    z_r=case.z_r if name == "z_r" else float(case.z_r + dz),
+                    seed=seed * 7919 + count))
     return sweeps
 
 

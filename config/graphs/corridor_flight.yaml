@@ -1,0 +1,48 @@
+# The closed-loop corridor flight: the simulated vehicle and MOCA room (sim_node) behind the
+# lab's wire protocols, and the ground station's nodes, each its own process.
+#   uav-corridor up corridor_flight          (./run demo adds the flight report)
+# Parameter files are looked up next to this file, then in config/.
+graph: corridor_flight
+use_sim_time: true
+params_files: [corridor.yaml]
+environment:
+  RCUTILS_COLORIZED_OUTPUT: "0"
+nodes:
+  - node: sim_node
+    params_files: [sim_node.yaml]
+    parameters:
+      platform: micro_quad
+      start_position_m: [0.0, 0.0, 0.0]
+      clock_rate_hz: 500.0
+      lockstep:
+        enabled: true
+  - node: camera_node
+    params_files: [camera_node.yaml]
+    parameters:
+      source: http://127.0.0.1:8090/stream.mjpg
+  - node: vanishing_point_node
+    params_files: [vanishing_point_node.yaml]
+  - node: corridor_pose_node
+    params_files: [corridor_pose_node.yaml]
+  - node: mocap_bridge
+    params_files: [mocap_bridge.yaml]
+  - node: velocity_observer
+    params_files: [velocity_observer.yaml]
+  - node: position_controller
+    params_files: [position_controller.yaml]
+    parameters:
+      platform: micro_quad
+      mission:
+        takeoff_height_m: 1.25
+  - node: radio_bridge
+    params_files: [radio_bridge.yaml]
+    parameters:
+      protocol: dsm2
+  - node: mission_node
+    params_files: [mission_node.yaml]
+  - node: bag_recorder
+    params_files: [bag_recorder.yaml]
+    required: false
+    parameters:
+      all_topics: true
+      output: /tmp/up_flight
