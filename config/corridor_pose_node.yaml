@@ -53,8 +53,10 @@ corridor_pose_node:
         inlier_threshold_rad: 0.02
         # random seed of the hypothesis sampler (fixed: repeatable results) (range 0 .. 2147483647)
         seed: 0
+        # hypotheses are ranked on at most this many of the longest segments (the refinement uses all) (range 8 .. 10000)
+        score_segments: 180
         # best hypotheses refined before the final choice (LO-RANSAC) (range 1 .. 50)
-        local_optimisations: 2
+        local_optimisations: 1
         # Gauss-Newton iterations of the joint least-squares refinement on SO(3) (range 0 .. 50)
         refine_iterations: 3
         # segments an axis needs to count as observed (range 2 .. 1000)
