@@ -13,13 +13,16 @@ nodes:
     parameters:
       platform: micro_quad
       start_position_m: [0.0, 0.0, 0.0]
-      clock_rate_hz: 500.0
+      clock_rate_hz: 200.0     # every node handles each /clock message: not more than needed
+      camera:
+        rate_hz: 15.0          # two cores: the CPU renderer and the vision share them
       lockstep:
         enabled: true
   - node: camera_node
     params_files: [camera_node.yaml]
     parameters:
       source: http://127.0.0.1:8090/stream.mjpg
+      rate_hz: 15.0
   - node: vanishing_point_node
     params_files: [vanishing_point_node.yaml]
   - node: corridor_pose_node
@@ -45,4 +48,4 @@ nodes:
     required: false
     parameters:
       all_topics: true
-      output: /tmp/up_flight
+      exclude_regex: ^/(clock|rosout|parameter_events)$

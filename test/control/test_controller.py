@@ -173,6 +173,14 @@ def test_short_dropout_resumes_the_takeoff() -> None:
     assert f.ctrl.phase is Phase.HOVER and f.plant.p[2] == pytest.approx(1.0, abs=0.03)
 
 
+def test_future_stamped_odometry_is_not_fresh() -> None:
+    f = airborne()
+    f.odometry = False
+    f.ctrl.update_state(State.from_arrays(2.0**31, (0.5, -0.3, 1.0), (0, 0, 0), (0, 0, 0, 1)))
+    f.run(0.05)
+    assert f.ctrl.phase is Phase.FAILSAFE  # a broken clock never keeps the vehicle "fresh"
+
+
 def test_non_finite_inputs_are_refused() -> None:
     with pytest.raises(StateError, match="non-finite"):
         State.from_arrays(0.0, (0, math.nan, 0), (0, 0, 0), (0, 0, 0, 1))

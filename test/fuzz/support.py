@@ -41,18 +41,7 @@ class Finding:
 
 #: Bugs found by this suite and reported (docs/reliability.md "Findings"); each one also has an
 #: xfail(strict=True) regression test in test_findings.py that turns red once it is fixed.
-FINDINGS = (
-    Finding("G1", "graph.load_graph", r"UnicodeDecodeError",
-            "graph/spec.py load_graph: non-UTF-8 file"),
-    Finding("G2", "graph.load_graph", r"RecursionError",
-            "graph/spec.py load_graph: deeply nested YAML"),
-    Finding("G3", "graph.load_graph", r"TypeError: '<' not supported",
-            "graph/spec.py parse_graph: non-string keys next to unknown keys"),
-    Finding("G4", "graph.load_graph", r"PropertyViolationError: (invalid node name|namespace)",
-            "graph/spec.py: names/namespaces with a trailing newline accepted"),
-    Finding("G5", "graph.load_graph", r"PropertyViolationError: environment",
-            "graph/spec.py: environment with '=' or NUL accepted"),
-)
+FINDINGS: tuple[Finding, ...] = ()  # every reported finding is fixed (test_findings.py)
 
 
 def known(failure: Failure) -> bool:

@@ -3,7 +3,8 @@
 Each test states the expected behaviour. While a bug is open its test is marked
 xfail(strict=True): once the owner fixes it the test passes, strict xfail turns that into a
 failure, and the mark (and the entry in support.FINDINGS) must be removed, so the fix stays
-covered. F1-F6 (camera_info loader) were fixed by the vision owner during this work.
+covered. F1-F6 (camera_info loader), M1 (MAVLink ground station) and C1 (future-stamped
+odometry) were fixed by their owners during this work; their tests now guard the fixes.
 """
 
 from __future__ import annotations
@@ -69,7 +70,6 @@ def test_f6_image_size_must_be_an_integer(width: object) -> None:
         CameraModel.from_camera_info_dict({**CAMERA, "image_width": width})
 
 
-@open_bug("G1", "load_graph lets UnicodeDecodeError escape for a non-UTF-8 file")
 def test_g1_graph_not_utf8(tmp_path: Path) -> None:
     path = tmp_path / "g.yaml"
     path.write_bytes(b"graph: g\n\xff\n")
@@ -77,7 +77,6 @@ def test_g1_graph_not_utf8(tmp_path: Path) -> None:
         load_graph(path, config_dir())
 
 
-@open_bug("G2", "load_graph lets RecursionError escape for deeply nested YAML")
 def test_g2_graph_deeply_nested(tmp_path: Path) -> None:
     path = tmp_path / "g.yaml"
     path.write_text("graph: " + "[" * 2000)
@@ -85,7 +84,6 @@ def test_g2_graph_deeply_nested(tmp_path: Path) -> None:
         load_graph(path, config_dir())
 
 
-@open_bug("G3", "parse_graph: TypeError from sorted() when unknown keys mix int and str")
 @pytest.mark.parametrize("data", [
     {"graph": "g", "nodes": [{"node": "sim_node"}], 1: None, "colour": None},
     {"graph": "g", "nodes": [{"node": "sim_node", 0: None, "colour": None}]},
@@ -95,16 +93,12 @@ def test_g3_unknown_keys_of_mixed_types(data: dict) -> None:
         parse_graph(data, DIRS)
 
 
-@open_bug("G4", "names/namespaces ending in a newline pass the ^...$ regexes ($ matches "
-                "before a final newline; use fullmatch or \\Z)")
 @pytest.mark.parametrize("entry", [{"name": "vicon\n"}, {"namespace": "/lab\n"}])
 def test_g4_trailing_newline_in_names(entry: dict) -> None:
     with pytest.raises(GraphFileError, match="invalid"):
         parse_graph({"graph": "g", "nodes": [{"node": "sim_node", **entry}]}, DIRS)
 
 
-@open_bug("G5", "environment names/values are not checked: '=' or NUL pass parse_graph and "
-                "GraphRunner.start then raises ValueError from subprocess")
 @pytest.mark.parametrize("environment", [{"A=B": "1"}, {"A": "x\0y"}, {"": "1"}])
 def test_g5_environment_checked(environment: dict) -> None:
     with pytest.raises(GraphFileError, match="environment"):
@@ -112,8 +106,6 @@ def test_g5_environment_checked(environment: dict) -> None:
                      "nodes": [{"node": "sim_node"}]}, DIRS)
 
 
-@open_bug("M1", "GroundStation keeps one MAVLink parser across UDP datagrams: a stray 1-byte "
-                "datagram (0xFD) swallows the next ~10 packets of telemetry")
 def test_m1_stray_datagram_does_not_swallow_the_next_packets() -> None:
     vehicle = apm.MAVLink(None, srcSystem=1, srcComponent=1)
     station = GroundStation(None, target_system=0)
@@ -151,8 +143,6 @@ def test_controller_enters_failsafe_when_odometry_stops() -> None:
     assert core.phase is Phase.FAILSAFE
 
 
-@open_bug("C1", "one odometry message stamped far in the future (sec = 2**31 - 1) keeps the "
-                "stale-odometry failsafe from ever firing after the stream stops")
 def test_c1_future_stamped_odometry_cannot_disable_the_failsafe() -> None:
     core, t = _hovering_controller()
     try:

@@ -88,6 +88,13 @@ class Peer:
         return n
 
 
+def start(context: Any, executor: Any, spin_until: Callable[..., bool], node_cls: type,
+          name: str, **overrides: Any) -> Peer:
+    """The node `node_cls` with config/<name>.yaml (+ overrides) and the test's peer node."""
+    node = node_cls(context=context, parameter_overrides=node_parameters(name, **overrides))
+    return Peer(context, executor, spin_until, node)
+
+
 def stamp_variants(make: Callable[[], Any], stamps: Iterable[tuple[int, int]] = ABSURD_STAMPS
                    ) -> list[Any]:
     out = []
@@ -156,9 +163,9 @@ def test_velocity_observer_callbacks(ros_context: Any, executor: Any,
                                      fuzz_cases: collections.Counter) -> None:
     from uav_corridor.ros.velocity_observer import VelocityObserver
 
-    node = VelocityObserver(context=ros_context, parameter_overrides=node_parameters(
-        "velocity_observer", vision__enabled=True, command__enabled=True))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until,
+                 VelocityObserver, "velocity_observer", vision__enabled=True,
+                 command__enabled=True)
     odometry = peer.listen(Odometry, topics.ODOMETRY, qos.STATE)
     poses = peer.publisher(PoseStamped, topics.mocap_pose("uav"), qos.STATE)
     commands = peer.publisher(Joy, topics.COMMAND, qos.COMMAND)
@@ -204,9 +211,8 @@ def test_position_controller_callbacks(ros_context: Any, executor: Any,
                                        fuzz_cases: collections.Counter) -> None:
     from uav_corridor.ros.position_controller import PositionControllerNode
 
-    node = PositionControllerNode(context=ros_context,
-                                  parameter_overrides=node_parameters("position_controller"))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until, PositionControllerNode, "position_controller")
+    node = peer.node
     commands = peer.listen(Joy, topics.COMMAND, qos.COMMAND)
     odom = peer.publisher(Odometry, topics.ODOMETRY, qos.STATE)
     offsets = peer.publisher(Vector3Stamped, topics.CORRIDOR_OFFSET, qos.STATE)
@@ -321,9 +327,9 @@ def test_vanishing_point_node_callbacks(ros_context: Any, executor: Any,
                                         fuzz_cases: collections.Counter) -> None:
     from uav_corridor.ros.vanishing_point_node import VanishingPointNode
 
-    node = VanishingPointNode(context=ros_context, parameter_overrides=node_parameters(
-        "vanishing_point_node", camera_info_wait_s=0.0, debug_image_rate_hz=0.0))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until,
+                 VanishingPointNode, "vanishing_point_node", camera_info_wait_s=0.0,
+                 debug_image_rate_hz=0.0)
     segments = peer.listen(MarkerArray, topics.SEGMENTS, qos.STATE)
     images = peer.publisher(Image, topics.CAMERA_IMAGE, qos.SENSOR_DATA)
     infos = peer.publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR_DATA)
@@ -402,9 +408,7 @@ def test_corridor_pose_node_callbacks(ros_context: Any, executor: Any,
                                       fuzz_cases: collections.Counter) -> None:
     from uav_corridor.ros.corridor_pose_node import CorridorPoseNode
 
-    node = CorridorPoseNode(context=ros_context,
-                            parameter_overrides=node_parameters("corridor_pose_node"))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until, CorridorPoseNode, "corridor_pose_node")
     offsets = peer.listen(Vector3Stamped, topics.CORRIDOR_OFFSET, qos.STATE)
     pubs = (peer.publisher(MarkerArray, topics.SEGMENTS, qos.STATE),
             peer.publisher(PointStamped, topics.VANISHING_POINT, qos.STATE),
@@ -452,9 +456,8 @@ def test_mocap_bridge_datagrams(ros_context: Any, executor: Any,
     from uav_corridor.protocols import vicon
     from uav_corridor.ros.mocap_bridge import MocapBridge
 
-    node = MocapBridge(context=ros_context, parameter_overrides=node_parameters(
-        "mocap_bridge", port=udp_port))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until, MocapBridge, "mocap_bridge", port=udp_port)
+    node = peer.node
     received = peer.listen(PoseStamped, topics.mocap_pose("uav"), qos.MOCAP)
     good = vicon.encode(vicon.ViconPacket(
         7, (vicon.ViconObject("uav", (1000.0, 2000.0, 500.0), (0.0, 0.0, 0.1)),)), pad_to=1024)
@@ -483,9 +486,10 @@ def test_camera_info_with_an_unusable_distortion_vector_is_refused(
         ros_context: Any, executor: Any, spin_until: Callable[..., bool]) -> None:
     from uav_corridor.ros.vanishing_point_node import VanishingPointNode
 
-    node = VanishingPointNode(context=ros_context, parameter_overrides=node_parameters(
-        "vanishing_point_node", camera_info_wait_s=0.0, debug_image_rate_hz=0.0))
-    peer = Peer(ros_context, executor, spin_until, node)
+    peer = start(ros_context, executor, spin_until,
+                 VanishingPointNode, "vanishing_point_node", camera_info_wait_s=0.0,
+                 debug_image_rate_hz=0.0)
+    node = peer.node
     images = peer.publisher(Image, topics.CAMERA_IMAGE, qos.SENSOR_DATA)
     infos = peer.publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR_DATA)
     # (F5: once accepted, every later image failed inside the estimator)

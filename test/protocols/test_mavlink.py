@@ -197,3 +197,27 @@ def test_real_tlog_over_udp_reports_vehicle_and_corruption() -> None:
     assert math.isfinite(v.roll_rad) and abs(v.roll_rad) < math.pi
     assert gs.stats.bad_data_chunks == 1314
     assert gs.stats.messages == 76791 - 1314
+
+
+def test_each_datagram_is_parsed_on_its_own() -> None:
+    """A datagram carries whole packets: a truncated one must not eat the next ones."""
+    tx = mavlink.MAVLink(None, 1, 1)
+    gs = ml.GroundStation(None, target_system=0)
+    heartbeat = bytes(tx.heartbeat_encode(2, 3, 0, 0, 4).pack(tx))
+    gs.receive(heartbeat, 0.0)
+    gs.receive(b"\xfd", 0.1)  # stray byte
+    gs.receive(heartbeat[:10], 0.2)  # truncated packet
+    got = [m.get_type() for i in range(5)
+           for m in gs.receive(bytes(tx.attitude_encode(i, 0, 0, 0, 0, 0, 0).pack(tx)), 0.3)]
+    assert got == ["ATTITUDE"] * 5
+    assert gs.stats.truncated == 2
+
+
+def test_serial_stream_packets_may_span_reads() -> None:
+    tx = mavlink.MAVLink(None, 1, 1)
+    gs = ml.GroundStation(None, target_system=0)
+    data = bytes(tx.heartbeat_encode(2, 3, 0, 0, 4).pack(tx)) * 3
+    got = []
+    for i in range(0, len(data), 7):
+        got += [m.get_type() for m in gs.receive(data[i:i + 7], 0.0, datagram=False)]
+    assert got == ["HEARTBEAT"] * 3 and gs.vehicle.heartbeats == 3

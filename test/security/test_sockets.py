@@ -48,7 +48,7 @@ AUDITED = {
     ("util/net.py", "free_port"): "probe bind on the given host (default 127.0.0.1), closed",
     ("ros/mocap_bridge.py", "__init__"): "Vicon receiver, bind_address 127.0.0.1, allow-list",
     ("sim/radio.py", "__init__"): "DSM2/MAVLink receivers, radio.bind_address 127.0.0.1",
-    ("sim/simulation.py", "_open"): "Vicon sender, never bound explicitly (S1)",
+    ("sim/simulation.py", "_open"): "Vicon sender, connect()ed to vicon.host:vicon.port",
     ("sim/camera.py", "__init__"): "socketpair to the renderer process (no network)",
     ("camera/mjpeg.py", "_Server"): "video link HTTP server, MjpegServer host 127.0.0.1",
     ("control/link.py", "__init__"): "radio_bridge UDP link: udpout 127.0.0.1:0 for a "
@@ -197,10 +197,6 @@ def test_sim_defaults_in_config_files() -> None:
     assert params["camera"]["video_host"] == "127.0.0.1"
 
 
-@pytest.mark.xfail(strict=True, reason="S1: the sim's Vicon sender socket is never bound, so "
-                   "the kernel binds it to 0.0.0.0:<ephemeral> at the first send: a port open "
-                   "on every interface (expected: bound to 127.0.0.1, or to the interface "
-                   "towards vicon.host)")
 def test_s1_sim_vicon_sender_is_not_bound_to_all_interfaces(
         sim_node: Any, spin_until: Callable[..., bool]) -> None:
     assert spin_until(lambda: sim_node.sim.counters()["vicon sent"] > 0

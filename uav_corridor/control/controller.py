@@ -206,8 +206,13 @@ class PositionController:
         self._offset = (y_r, z_r, stamp_s)
 
     def odometry_fresh(self, now_s: float) -> bool:
-        return self.state is not None and \
-            now_s - self.state.stamp_s <= self.config.failsafe.odometry_timeout_s
+        """The latest odometry is at most `odometry_timeout_s` old - and no more than that
+        ahead of our clock: a stamp from the future is a broken clock, not fresh data."""
+        if self.state is None:
+            return False
+        age = now_s - self.state.stamp_s
+        timeout = self.config.failsafe.odometry_timeout_s
+        return -timeout <= age <= timeout
 
     @property
     def failsafe_start_s(self) -> float:

@@ -30,8 +30,9 @@ import yaml
 from uav_corridor.nodes import UnknownNodeError, find_node
 
 RESTART_POLICIES = ("never", "on-failure", "always")
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)*/?")
+_ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _NODE_KEYS = {"node", "name", "namespace", "params_files", "parameters", "remappings",
               "restart", "max_restarts", "required"}
 _GRAPH_KEYS = {"graph", "use_sim_time", "params_files", "environment", "nodes"}
@@ -97,7 +98,7 @@ def _node(raw: Any, index: int, search_dirs: tuple[Path, ...]) -> NodeEntry:
         raise GraphFileError(f"{where}: must be a mapping with at least 'node'")
     unknown = set(raw) - _NODE_KEYS
     if unknown:
-        raise GraphFileError(f"{where}: unknown keys {sorted(unknown)}")
+        raise GraphFileError(f"{where}: unknown keys {sorted(map(str, unknown))}")
     executable = raw.get("node")
     if not isinstance(executable, str):
         raise GraphFileError(f"{where}: 'node' (the executable name) is required")
@@ -106,10 +107,10 @@ def _node(raw: Any, index: int, search_dirs: tuple[Path, ...]) -> NodeEntry:
     except UnknownNodeError as exc:
         raise GraphFileError(f"{where}: {exc}") from None
     name = raw.get("name", executable)
-    if not isinstance(name, str) or not _NAME.match(name):
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise GraphFileError(f"{where}: invalid node name {name!r}")
     namespace = raw.get("namespace", "") or ""
-    if not isinstance(namespace, str) or not _NAMESPACE.match(namespace):
+    if not isinstance(namespace, str) or not _NAMESPACE.fullmatch(namespace):
         raise GraphFileError(f"{where}: invalid namespace {namespace!r}")
     restart = raw.get("restart", "never")
     if restart not in RESTART_POLICIES:
@@ -140,7 +141,7 @@ def parse_graph(data: Any, search_dirs: tuple[Path, ...], source: Path | None = 
         raise GraphFileError("a graph file must be a mapping with 'graph' and 'nodes'")
     unknown = set(data) - _GRAPH_KEYS
     if unknown:
-        raise GraphFileError(f"unknown top-level keys {sorted(unknown)}")
+        raise GraphFileError(f"unknown top-level keys {sorted(map(str, unknown))}")
     name = data.get("graph")
     if not isinstance(name, str) or not name:
         raise GraphFileError("'graph' (the graph's name) is required")
@@ -152,6 +153,11 @@ def parse_graph(data: Any, search_dirs: tuple[Path, ...], source: Path | None = 
         raise GraphFileError("use_sim_time must be true or false")
     shared = _files(data.get("params_files"), "params_files", search_dirs)
     environment = _mapping(data.get("environment"), "environment", "environment")
+    for key, value in environment.items():
+        if not isinstance(key, str) or not _ENV_NAME.fullmatch(key):
+            raise GraphFileError(f"environment: invalid variable name {key!r}")
+        if not isinstance(value, (str, int, float, bool)) or "\0" in str(value):
+            raise GraphFileError(f"environment: invalid value for {key}")
     nodes = []
     for index, raw in enumerate(raw_nodes):
         entry = _node(raw, index, search_dirs)
@@ -171,9 +177,13 @@ def load_graph(path: str | Path, config_dir: Path) -> GraphSpec:
     to the package's config directory."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise GraphFileError(f"cannot read graph file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise GraphFileError(f"graph file {path} is not UTF-8 text") from None
     except yaml.YAMLError as exc:
         raise GraphFileError(f"graph file {path} is not valid YAML: {exc}") from None
+    except RecursionError:
+        raise GraphFileError(f"graph file {path} is nested too deeply") from None
     return parse_graph(data, (path.parent.resolve(), config_dir), path)

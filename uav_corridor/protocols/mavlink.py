@@ -12,7 +12,8 @@ roll keeps its sign. The attitude quaternion carries roll and pitch with zero ya
 channel is the body yaw rate (type_mask leaves it enabled), so the vehicle ignores q's yaw.
 
 No sockets here: `GroundStation` writes encoded bytes to any object with `write(bytes)` and
-parses whatever bytes it is given (`uav_corridor.control.link` has the UDP/serial links).
+parses the datagrams (or serial bytes) it is given (`uav_corridor.control.link` has the
+UDP and serial links).
 """
 
 from __future__ import annotations
@@ -164,6 +165,7 @@ class LinkStats:
     messages: int = 0
     bad_data_chunks: int = 0
     bad_data_bytes: int = 0
+    truncated: int = 0
     lost_packets: int = 0
     by_type: collections.Counter = field(default_factory=collections.Counter)
     _last_seq: dict[tuple[int, int], int] = field(default_factory=dict)
@@ -199,13 +201,19 @@ class GroundStation:
                  heartbeat_timeout_s: float = 3.0) -> None:
         self._mav = mavlink.MAVLink(writer, srcSystem=source_system,
                                     srcComponent=source_component)
-        self._mav.robust_parsing = True
+        self._ids = (source_system, source_component)
+        self._rx = self._new_parser()
         self.target_system = target_system
         self.target_component = target_component
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.stats = LinkStats()
         self.vehicle: VehicleState | None = None
         self._fixed_target = target_system != 0
+
+    def _new_parser(self) -> Any:
+        parser = mavlink.MAVLink(None, srcSystem=self._ids[0], srcComponent=self._ids[1])
+        parser.robust_parsing = True
+        return parser
 
     # sending
     def send_heartbeat(self) -> None:
@@ -234,12 +242,21 @@ class GroundStation:
         return 1  # MAVLink's default vehicle id until one has spoken
 
     # receiving
-    def receive(self, data: bytes, now_s: float) -> list[Any]:
-        """Parse bytes from the link (any chunking); returns the messages, BAD_DATA included."""
+    def receive(self, data: bytes, now_s: float, datagram: bool = True) -> list[Any]:
+        """Parse bytes from the link; returns the messages, BAD_DATA included.
+
+        `datagram`: the bytes are one UDP datagram, which carries whole packets, so whatever
+        is left unparsed at its end is a truncated packet (counted as corrupted) and never
+        swallows the next datagram. With `datagram=False` (a serial byte stream) packets may
+        span calls.
+        """
         try:
-            msgs = self._mav.parse_buffer(data) or []
+            msgs = self._rx.parse_buffer(data) or []
         except mavlink.MAVError as exc:  # robust parsing turns most errors into BAD_DATA
             msgs = [mavlink.MAVLink_bad_data(data, str(exc))]
+        if datagram and self._rx.buf_len() > 0:
+            self.stats.truncated += 1
+            self._rx = self._new_parser()
         for msg in msgs:
             self.stats.count(msg)
             kind = msg.get_type()
@@ -353,6 +370,7 @@ def summarise(station: GroundStation, now_s: float) -> dict[str, str]:
     """Key figures of a ground station for diagnostics and reports."""
     out = {"link": station.link_state(now_s), "messages": str(station.stats.messages),
            "bad_data_chunks": str(station.stats.bad_data_chunks),
+           "truncated_datagrams": str(station.stats.truncated),
            "lost_packets": str(station.stats.lost_packets)}
     v = station.vehicle
     if v is not None:

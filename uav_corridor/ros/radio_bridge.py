@@ -90,6 +90,7 @@ class RadioBridge(Node):
             self.create_timer(self.encoder.fmt.period_s, self._send_dsm)
         else:
             self.link = self._open(c.mavlink_url)
+            self._datagrams = not c.mavlink_url.startswith("serial:")
             self.station = GroundStation(self.link, c.target_system, c.target_component,
                                          heartbeat_timeout_s=c.heartbeat_timeout_s)
             self._last_setpoint_s = float("-inf")
@@ -172,7 +173,8 @@ class RadioBridge(Node):
                 break
             if data:
                 with self._lock:
-                    self.station.receive(data, self.now_s())  # type: ignore[union-attr]
+                    self.station.receive(data, self.now_s(),  # type: ignore[union-attr]
+                                         datagram=self._datagrams)
 
     # --- bookkeeping -------------------------------------------------------------------------
     def _sent(self, out: RadioOutput) -> None:

@@ -89,7 +89,7 @@ class SimNode(Node):
         waited = False
         while self.lockstep.must_wait(t) and not self._stop.is_set():
             waited = True
-            time.sleep(0.0002)
+            self.lockstep.wait_for_news(0.01)
         if waited:
             self.lockstep.waits += 1
         return waited

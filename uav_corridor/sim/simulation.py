@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import socket
+import threading
 import time
 import zlib
 from collections.abc import Callable
@@ -105,6 +106,10 @@ class Simulation:
         self._vicon_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._resources.append(self._vicon_sock.close)
         self._vicon_addr = (config.vicon.host, config.vicon.port)
+        # connect(): the kernel binds the socket to the one address that routes to the
+        # receiver (127.0.0.1 for loopback), never to every interface, and drops replies
+        # from anyone else
+        self._vicon_sock.connect(self._vicon_addr)
         use_camera = config.camera.enabled if camera is None else camera
         self.camera: CameraLink | None = None
         self.camera_error = ""
@@ -180,7 +185,7 @@ class Simulation:
         if t + 1e-9 >= self.vicon.next_send_s:
             for frame in self.vicon.due(t):
                 try:
-                    self._vicon_sock.sendto(frame.data, self._vicon_addr)
+                    self._vicon_sock.send(frame.data)
                 except OSError:  # e.g. an unreachable destination: count, keep flying
                     self.vicon.counters["send_errors"] += 1
         truth = None
@@ -338,12 +343,20 @@ class Lockstep:
         self.waits = 0
         self.timeouts = 0
         self._timed_out = False
+        self._news = threading.Condition()
 
     def note_command(self, stamp_s: float) -> None:
         if self._stamp_s is None or stamp_s > self._stamp_s:
-            self._stamp_s = stamp_s
-            self._wall_s = self._clock()
-            self._timed_out = False
+            with self._news:
+                self._stamp_s = stamp_s
+                self._wall_s = self._clock()
+                self._timed_out = False
+                self._news.notify_all()
+
+    def wait_for_news(self, timeout_s: float) -> None:
+        """Block until a newer command arrives (or `timeout_s`): no busy polling."""
+        with self._news:
+            self._news.wait(timeout_s)
 
     def reset(self) -> None:
         self._stamp_s = None
