@@ -181,5 +181,7 @@ sim_node:
       command_topic: cmd/attitude_thrust
       # how far simulated time may run ahead of the newest command's stamp [s] (range 0.001 .. 1.0)
       max_lead_s: 0.05
+      # while ahead of the commands, physics still creeps at this real-time factor: the ground station's timers run on /clock, so time must move for it to answer (range 0.01 .. 1.0)
+      creep_real_time_factor: 0.2
       # after this much wall time without a new command the sim runs on freely (paced at least to real time) until commands resume: a dead controller must not freeze the world [s] (range 0.01 .. 60.0)
       wall_timeout_s: 0.5

@@ -36,7 +36,8 @@ def synthetic_log(hover_offset_m: float = 0.01, lateral_m: float = 0.05) -> Flig
         vision_offsets=Series(vis_t, vision),
         commands=Series(t, np.column_stack([np.zeros((len(t), 3)), np.full(len(t), 0.5),
                                             np.ones(len(t))])),
-        phases=phase_spans([(0.0, "hover_start"), (10.0, "corridor")], 40.0))
+        phases=phase_spans([(0.0, "hover_start"), (10.0, "corridor")], 40.0),
+        contacts=((39.0, (16.0, 0.0, 0.0)),))  # the touchdown
 
 
 def test_metrics_measure_the_known_errors() -> None:
@@ -47,6 +48,7 @@ def test_metrics_measure_the_known_errors() -> None:
     assert m.vision_z_error_median == pytest.approx(0.01)
     assert m.velocity_rms_m_s == pytest.approx(0.01 * math.sqrt(3))
     assert m.closest_wall_m == pytest.approx(0.95)
+    assert (m.contacts, m.floor_contacts) == (0, 1)
     assert all(c.passed for c in verdict_criteria(m))
 
 

@@ -8,7 +8,9 @@
   estimate's stamp;
 - velocity estimate RMS: 3D error of the estimated velocity against the truth;
 - closest approach: the smallest distance from the vehicle's centre to a wall, the floor or the
-  ceiling while inside the corridor.
+  ceiling while inside the corridor;
+- contacts: every contact the simulator reported, split into touchdowns (the contact point
+  on the floor plane) and collisions (walls, ceiling, doors).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from scipy.spatial.transform import Rotation
 from uav_corridor.mission.flightlog import FlightLog, Series
 
 HOVER_PHASES = ("hover", "hover_start", "hover_end")
+#: a contact point this close to the floor plane is a touchdown, not a collision
+FLOOR_TOLERANCE_M = 0.02
 CORRIDOR_PHASES = ("corridor",)
 
 
@@ -36,7 +40,8 @@ class FlightMetrics:
     vision_samples: int
     velocity_rms_m_s: float
     closest_wall_m: float
-    contacts: int
+    contacts: int  # walls, ceiling, doors: anything but touching the floor
+    floor_contacts: int  # touchdowns (landing, or resting before the takeoff)
     duration_s: float
 
     @property
@@ -133,13 +138,16 @@ def compute_metrics(log: FlightLog, settle_s: float = 2.0,
                               corridor.half_height_m - np.abs(p[inside, 2]))
             closest = float(gaps.min())
 
+    floor_z = corridor.origin_m[2] - corridor.half_height_m
+    on_floor = sum(1 for _t, p in log.contacts if p[2] <= floor_z + FLOOR_TOLERANCE_M)
     return FlightMetrics(
         hover_rms_m=hover, tracking_rms_m=tracking,
         corridor_lateral_rms_frac=_rms(lat), corridor_vertical_rms_frac=_rms(ver),
         vision_y_error_median=float(np.median(y_err)) if len(y_err) else math.nan,
         vision_z_error_median=float(np.median(z_err)) if len(z_err) else math.nan,
         vision_samples=len(y_err), velocity_rms_m_s=_rms(vel_err), closest_wall_m=closest,
-        contacts=len(log.contacts), duration_s=log.end_s - log.start_s)
+        contacts=len(log.contacts) - on_floor, floor_contacts=on_floor,
+        duration_s=log.end_s - log.start_s)
 
 
 @dataclass(frozen=True)

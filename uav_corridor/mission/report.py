@@ -54,7 +54,8 @@ def metric_rows(m: FlightMetrics) -> list[tuple[str, str]]:
         ("vision estimates scored", str(m.vision_samples)),
         ("velocity estimate RMS error (3D)", _fmt(m.velocity_rms_m_s, "m/s")),
         ("closest approach to a wall/floor/ceiling", _fmt(m.closest_wall_m * 100, "cm", 1)),
-        ("wall contacts", str(m.contacts)),
+        ("wall/ceiling contacts", str(m.contacts)),
+        ("floor contacts (touchdowns)", str(m.floor_contacts)),
     ]
     return rows
 

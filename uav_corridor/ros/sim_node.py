@@ -85,11 +85,18 @@ class SimNode(Node):
         self.lockstep.note_command(stamp_to_s(msg.header.stamp))
 
     def _wait_for_ground_station(self, t: float) -> bool:
-        """Lockstep: hold physics while it is ahead of the commands. True if it waited."""
+        """Lockstep: while physics is ahead of the commands, let it only creep (one step per
+        dt / creep_real_time_factor of wall time) until a newer command arrives. It never
+        stops outright: the controller ticks on /clock and needs time to move to answer."""
+        deadline = time.monotonic() + self.sim.dt_s / self.config.lockstep.creep_real_time_factor
         waited = False
         while self.lockstep.must_wait(t) and not self._stop.is_set():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.lockstep.creeps += 1
+                break
             waited = True
-            self.lockstep.wait_for_news(0.01)
+            self.lockstep.wait_for_news(remaining)
         if waited:
             self.lockstep.waits += 1
         return waited
@@ -163,6 +170,7 @@ class SimNode(Node):
         extra = {key: str(value) for key, value in counters.items()}
         if self.lockstep is not None:
             extra.update({"lockstep waits": str(self.lockstep.waits),
+                          "lockstep creep steps": str(self.lockstep.creeps),
                           "lockstep timeouts": str(self.lockstep.timeouts),
                           "lockstep engaged": str(self.lockstep.engaged())})
         extra.update({"sim time (s)": f"{sim_t:.3f}", "real-time factor": f"{rtf:.2f}",

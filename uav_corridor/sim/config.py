@@ -101,6 +101,10 @@ class LockstepConfig:
                                "the command itself still arrives over the radio link")
     max_lead_s: float = param(0.05, "how far simulated time may run ahead of the newest "
                               "command's stamp", min=0.001, max=1.0, unit="s")
+    creep_real_time_factor: float = param(
+        0.2, "while ahead of the commands, physics still creeps at this real-time factor: the "
+        "ground station's timers run on /clock, so time must move for it to answer",
+        min=0.01, max=1.0)
     wall_timeout_s: float = param(0.5, "after this much wall time without a new command the "
                                   "sim runs on freely (paced at least to real time) until "
                                   "commands resume: a dead controller must not freeze the "

@@ -341,6 +341,7 @@ class Lockstep:
         self._stamp_s: float | None = None
         self._wall_s = 0.0
         self.waits = 0
+        self.creeps = 0
         self.timeouts = 0
         self._timed_out = False
         self._news = threading.Condition()
