@@ -1,10 +1,10 @@
 """Regression tests of the bugs the fuzzing found (docs/reliability.md "Findings").
 
-Each test states the expected behaviour. While a bug is open its test is marked
-xfail(strict=True): once the owner fixes it the test passes, strict xfail turns that into a
-failure, and the mark (and the entry in support.FINDINGS) must be removed, so the fix stays
-covered. F1-F6 (camera_info loader), M1 (MAVLink ground station) and C1 (future-stamped
-odometry) were fixed by their owners during this work; their tests now guard the fixes.
+Each test states the expected behaviour. A newly found bug gets its test marked
+xfail(strict=True) and an entry in support.FINDINGS until it is fixed; then both go, and the
+test guards the fix. Every finding so far is fixed: F1-F6 (camera_info loader), M1 (MAVLink
+ground station), C1 (future-stamped odometry), G1-G5 (graph loader); the socket findings
+S1-S3 are guarded in test/security/test_sockets.py.
 """
 
 from __future__ import annotations
@@ -24,10 +24,6 @@ from uav_corridor.vision.camera import CameraInfoError, CameraModel
 
 CAMERA = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240).to_camera_info_dict()
 DIRS = (config_dir(),)
-
-
-def open_bug(key: str, reason: str) -> pytest.MarkDecorator:
-    return pytest.mark.xfail(strict=True, reason=f"{key}: {reason}")
 
 
 def test_f1_camera_info_not_utf8(tmp_path: Path) -> None:

@@ -51,8 +51,8 @@ AUDITED = {
     ("sim/simulation.py", "_open"): "Vicon sender, connect()ed to vicon.host:vicon.port",
     ("sim/camera.py", "__init__"): "socketpair to the renderer process (no network)",
     ("camera/mjpeg.py", "_Server"): "video link HTTP server, MjpegServer host 127.0.0.1",
-    ("control/link.py", "__init__"): "radio_bridge UDP link: udpout 127.0.0.1:0 for a "
-                                     "loopback peer, 0.0.0.0:0 otherwise (S2); udpin as given",
+    ("control/link.py", "__init__"): "radio_bridge UDP link: udpout connect()ed to the peer; "
+                                     "udpin bound as given, answering its first host only",
     ("estimation/replay.py", "run"): "replay-mocap sender, never bound explicitly (tool)",
     ("estimation/bench.py", "_send"): "benchmark sender to loopback, never bound (tool)",
     ("control/bench.py", "bench_latency"): "benchmark receiver bound to 127.0.0.1",
@@ -222,10 +222,6 @@ def test_radio_bridge_loopback_link_binds_loopback(udp_port: int) -> None:
     assert params["mavlink_url"].startswith("udpout:127.0.0.1:")
 
 
-@pytest.mark.xfail(strict=True, reason="S2: control/link.py UdpLink udpout to any peer other "
-                   "than 127.0.0.1/localhost binds 0.0.0.0 and reads datagrams from anyone: "
-                   "spoofed HEARTBEAT/ATTITUDE reach radio_bridge's GroundStation (expected: "
-                   "connect() the socket to the peer, so the kernel filters other senders)")
 def test_s2_udpout_link_hears_only_its_peer(udp_port: int) -> None:
     from uav_corridor.control.link import open_link
 
@@ -241,9 +237,6 @@ def test_s2_udpout_link_hears_only_its_peer(udp_port: int) -> None:
             link.close()
 
 
-@pytest.mark.xfail(strict=True, reason="S3: control/link.py UdpLink udpin replies to whoever "
-                   "spoke last: one datagram from any host redirects the setpoints and arming "
-                   "commands to it (expected: an allow-list of peers, like the receivers have)")
 def test_s3_udpin_link_cannot_be_hijacked(udp_port: int) -> None:
     from uav_corridor.control.link import open_link
 

@@ -51,7 +51,14 @@ class LinkUrl:
 
 
 class UdpLink:
-    """One UDP socket: `write` sends one datagram, `read` returns one (or b"" on timeout)."""
+    """One UDP socket: `write` sends one datagram, `read` returns one (or b"" on timeout).
+
+    udpout connect()s the socket to the peer: the kernel binds it to the one local address
+    that routes there and drops datagrams from anyone else. udpin answers the first host
+    that speaks and from then on accepts datagrams from that host only (its port may change
+    when the vehicle restarts); datagrams from other hosts are counted and dropped, so one
+    stray datagram cannot redirect the setpoints and arming commands.
+    """
 
     def __init__(self, url: LinkUrl) -> None:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -62,15 +69,15 @@ class UdpLink:
             if url.kind == "udpin":
                 self._sock.bind((url.host_or_device, url.port_or_baud))
             else:
-                loopback = url.host_or_device in ("127.0.0.1", "localhost")
-                self._sock.bind(("127.0.0.1" if loopback else "0.0.0.0", 0))
                 self._peer = (url.host_or_device, url.port_or_baud)
+                self._sock.connect(self._peer)
         except OSError as exc:
             self._sock.close()
             raise LinkError(f"cannot open {url.kind}:{url.host_or_device}:"
                             f"{url.port_or_baud}: {exc}") from None
         self.datagrams_sent = 0
         self.datagrams_received = 0
+        self.datagrams_rejected = 0
 
     @property
     def local_port(self) -> int:
@@ -80,7 +87,8 @@ class UdpLink:
         if self._peer is None:
             return 0  # udpin: nobody has spoken yet
         try:
-            n = self._sock.sendto(data, self._peer)
+            n = self._sock.sendto(data, self._peer) if self._reply_to_sender \
+                else self._sock.send(data)
         except OSError:  # ICMP port unreachable from an earlier datagram: keep sending
             return 0
         self.datagrams_sent += 1
@@ -95,6 +103,9 @@ class UdpLink:
         except OSError:
             return b""
         if self._reply_to_sender:
+            if self._peer is not None and addr[0] != self._peer[0]:
+                self.datagrams_rejected += 1
+                return b""
             self._peer = addr
         self.datagrams_received += 1
         return data

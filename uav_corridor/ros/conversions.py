@@ -519,3 +519,16 @@ def contact_to_point(event: ContactEvent, frame_id: str = "world") -> PointStamp
     msg.header.frame_id = frame_id
     msg.point.x, msg.point.y, msg.point.z = map(float, event.position_m)
     return msg
+
+
+def setpoint_to_pose(setpoint: object, stamp_s: float, frame_id: str) -> PoseStamped:
+    """The controller's reference (`control.reference.Setpoint`) as a PoseStamped: its
+    position and its heading (yaw about world z)."""
+    msg = PoseStamped()
+    msg.header.stamp = s_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = map(
+        float, setpoint.position_m)
+    half = 0.5 * float(setpoint.yaw_rad)
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(half), math.cos(half)
+    return msg

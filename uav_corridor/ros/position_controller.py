@@ -40,6 +40,7 @@ from uav_corridor.ros.conversions import (
     goal_to_point,
     odometry_to_state_tuple,
     path_to_waypoints,
+    setpoint_to_pose,
 )
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
@@ -97,6 +98,8 @@ class PositionControllerNode(Node):
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
         self._cmd_pub = self.create_publisher(Joy, topics.COMMAND, qos.COMMAND)
         self._phase_pub = self.create_publisher(String, topics.CONTROLLER_PHASE, qos.LATCHED)
+        self._setpoint_pub = self.create_publisher(PoseStamped, topics.CONTROLLER_SETPOINT,
+                                                   qos.STATE)
         self.create_subscription(Odometry, topics.ODOMETRY, self._on_odometry, qos.STATE)
         self.create_subscription(Vector3Stamped, topics.CORRIDOR_OFFSET, self._on_offset,
                                  qos.STATE)
@@ -186,6 +189,8 @@ class PositionControllerNode(Node):
         result = self.core.tick(now)
         compute_ms = (time.perf_counter() - t0) * 1e3
         self._cmd_pub.publish(command_to_joy(result.command, self.config.frame_id))
+        if result.setpoint is not None:
+            self._setpoint_pub.publish(setpoint_to_pose(result.setpoint, now, "world"))
         health = self.diagnostics.health
         health.tick("tick", now)
         health.sample("compute_ms", compute_ms)
