@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -71,3 +72,6 @@ def test_report_writes_markdown_html_and_plots(tmp_path: Path) -> None:
     assert all(p.stat().st_size > 10_000 for p in files.plots)
     assert "<b>Verdict: mission complete</b>" in files.html.read_text()
     assert files.frames[0].exists()
+    data = json.loads(files.json.read_text())
+    assert data["complete"] is True
+    assert data["metrics"]["corridor_lateral_rms_frac"] == pytest.approx(0.05)

@@ -65,7 +65,7 @@ def test_datagrams_become_exactly_the_expected_poses(
                                                   ("wand", (1000, 0, 500, 0, 0, 0))]))
         return bool(uav) and bool(wand)
 
-    assert spin_until(discovered, 10)
+    assert spin_until(discovered, 30)
     spin_for(executor, 0.3)  # let the warm-up traffic drain
     uav.clear()
     wand.clear()

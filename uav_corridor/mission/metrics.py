@@ -8,7 +8,7 @@
   estimate's stamp;
 - velocity estimate RMS: 3D error of the estimated velocity against the truth;
 - closest approach: the smallest distance from the vehicle's centre to a wall, the floor or the
-  ceiling while inside the corridor;
+  ceiling while inside the corridor and flying (takeoff and landing excluded);
 - contacts: every contact the simulator reported, split into touchdowns (the contact point
   on the floor plane) and collisions (walls, ceiling, doors).
 """
@@ -24,6 +24,8 @@ from scipy.spatial.transform import Rotation
 from uav_corridor.mission.flightlog import FlightLog, Series
 
 HOVER_PHASES = ("hover", "hover_start", "hover_end")
+#: phases on or near the ground: not counted in the closest approach to the floor
+GROUND_PHASES = ("preflight", "arming", "takeoff", "landing", "done", "failed")
 #: a contact point this close to the floor plane is a touchdown, not a collision
 FLOOR_TOLERANCE_M = 0.02
 CORRIDOR_PHASES = ("corridor",)
@@ -57,6 +59,17 @@ def _rms(values: np.ndarray) -> float:
     if values.ndim == 2:
         return float(np.sqrt(np.mean(np.sum(values ** 2, axis=1))))
     return float(np.sqrt(np.mean(values ** 2)))
+
+
+def _in_phases(log: FlightLog, t_s: np.ndarray, exclude: tuple[str, ...]) -> np.ndarray:
+    """Samples inside a phase span whose name is not excluded (all, if there are no phases)."""
+    if not log.phases:
+        return np.ones(len(t_s), bool)
+    mask = np.zeros(len(t_s), bool)
+    for span in log.phases:
+        if span.name not in exclude:
+            mask |= (t_s >= span.start_s) & (t_s < span.end_s)
+    return mask
 
 
 def _span_label(name: str, index: int) -> str:
@@ -130,8 +143,9 @@ def compute_metrics(log: FlightLog, settle_s: float = 2.0,
             log.estimate_velocity.t_s)
 
     closest = math.inf
-    if len(log.truth_position):
-        p = corridor.to_corridor(log.truth_position.values)
+    flying = _in_phases(log, log.truth_position.t_s, exclude=GROUND_PHASES)
+    if flying.any():
+        p = corridor.to_corridor(log.truth_position.values[flying])
         inside = (p[:, 0] >= 0) & (p[:, 0] <= corridor.length_m)
         if inside.any():
             gaps = np.minimum(corridor.half_width_m - np.abs(p[inside, 1]),

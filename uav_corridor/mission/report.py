@@ -1,8 +1,11 @@
-"""Write the flight report: report.md, report.html and PNG plots in one directory."""
+"""Write the flight report: report.md, report.html, report.json (the figures, for tools and
+tests) and PNG plots in one directory."""
 
 from __future__ import annotations
 
+import dataclasses
 import html
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,6 +32,7 @@ PLOTS = {
 class ReportFiles:
     markdown: Path
     html: Path
+    json: Path
     plots: tuple[Path, ...]
     frames: tuple[Path, ...]
 
@@ -44,7 +48,7 @@ def metric_rows(m: FlightMetrics) -> list[tuple[str, str]]:
     rows += [(f"hover position RMS, {k}", _fmt(v * 100, "cm", 2))
              for k, v in m.hover_rms_m.items()]
     rows += [(f"position tracking RMS, {k}", _fmt(v * 100, "cm", 2))
-             for k, v in m.tracking_rms_m.items()]
+             for k, v in m.tracking_rms_m.items() if math.isfinite(v)]
     rows += [
         ("corridor lateral RMS / half-width", _fmt(m.corridor_lateral_rms_frac * 100, "%", 1)),
         ("corridor vertical RMS / half-height",
@@ -198,6 +202,13 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
         md += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     md_path = out_dir / "report.md"
     md_path.write_text("\n".join(md))
+    json_path = out_dir / "report.json"
+    json_path.write_text(json.dumps({
+        "verdict": verdict, "complete": complete,
+        "criteria": [{"name": c.name, "value": c.value, "limit": c.limit, "unit": c.unit,
+                      "passed": c.passed} for c in criteria],
+        "metrics": dataclasses.asdict(metrics), "notes": list(notes)}, indent=2,
+        default=float, allow_nan=True))
 
     def table(rows: list[tuple[str, ...]], head: tuple[str, ...]) -> str:
         cells = "".join(f"<th>{html.escape(h)}</th>" for h in head)
@@ -226,4 +237,4 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
     html_path.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>"
                          f"{html.escape(title)}</title><style>{style}</style></head><body>"
                          + "".join(parts) + "</body></html>")
-    return ReportFiles(md_path, html_path, tuple(plots), tuple(frame_paths))
+    return ReportFiles(md_path, html_path, json_path, tuple(plots), tuple(frame_paths))

@@ -1,0 +1,42 @@
+"""`./run demo` end to end, shortened: the whole graph as processes, fast mode, a short
+corridor; the figures are read back from the written report (issue 9's acceptance)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize("vehicle, radio", [("quad_plus", "dsm2"), ("hexa", "mavlink")])
+def test_short_corridor_mission_meets_the_acceptance_figures(
+        tmp_path: Path, vehicle: str, radio: str) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "uav_corridor", "demo", "--vehicle", vehicle, "--radio", radio,
+         "--headless-fast", "--corridor-length", "4", "--hover", "3", "--free-ports",
+         "--quiet", "--duration", "300", "--out", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=380)
+    runs = list(tmp_path.iterdir())
+    assert len(runs) == 1, result.stdout + result.stderr
+    report = runs[0] / "report.json"
+    assert report.is_file(), result.stdout + result.stderr
+    data = json.loads(report.read_text())
+    metrics = data["metrics"]
+    context = f"{result.stdout}\n{result.stderr}\n{json.dumps(metrics, indent=1)}"
+    assert metrics["contacts"] == 0, context
+    assert max(metrics["hover_rms_m"].values()) <= 0.03, context
+    assert metrics["corridor_lateral_rms_frac"] <= 0.08, context
+    assert metrics["vision_y_error_median"] <= 0.05, context
+    assert metrics["vision_z_error_median"] <= 0.05, context
+    assert metrics["vision_samples"] > 20, context
+    assert data["complete"] and result.returncode == 0, context
+    assert "**Verdict: mission complete**" in (runs[0] / "report.md").read_text()
+    assert (runs[0] / "flight").is_dir() and list((runs[0] / "flight").glob("*.mcap"))
+    assert len(list(runs[0].glob("*.png"))) >= 4 + 1  # the plots and at least one frame
