@@ -123,13 +123,13 @@ position_controller:
     # frame_id of the command
     frame_id: base_link
     corridor:
-      # entrance centre point in world [m]
+      # corridor entrance centre (on the centre line, mid-height) in the world [m]
       origin_m: [4.0, 0.0, 1.25]
-      # heading of the corridor x axis in world [rad]
+      # heading of the corridor's x axis in the world [rad] (range -3.141592653589793 .. 3.141592653589793)
       yaw_rad: 0.0
-      # corridor length [m] (range 0.1 .. inf)
+      # corridor length [m] (range 0.3 .. 500.0)
       length_m: 12.0
-      # corridor width [m] (range 0.1 .. inf)
+      # corridor width [m] (range 0.3 .. 50.0)
       width_m: 2.0
-      # corridor height [m] (range 0.1 .. inf)
+      # corridor height [m] (range 0.3 .. 50.0)
       height_m: 2.5

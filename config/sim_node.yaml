@@ -29,9 +29,9 @@ sim_node:
     corridor:
       # corridor entrance centre (on the centre line, mid-height) in the world [m]
       origin_m: [4.0, 0.0, 1.25]
-      # heading of the corridor's x axis in the world [rad]
+      # heading of the corridor's x axis in the world [rad] (range -3.141592653589793 .. 3.141592653589793)
       yaw_rad: 0.0
-      # corridor length [m] (range 0.5 .. 500.0)
+      # corridor length [m] (range 0.3 .. 500.0)
       length_m: 12.0
       # corridor width [m] (range 0.3 .. 50.0)
       width_m: 2.0

@@ -63,15 +63,15 @@ velocity_observer:
       # without a pose for this long, offsets advance the estimate's time themselves [s] (range 0.001 .. 5.0)
       mocap_timeout_s: 0.05
       corridor:
-        # entrance centre point in the world [m]
+        # corridor entrance centre (on the centre line, mid-height) in the world [m]
         origin_m: [4.0, 0.0, 1.25]
-        # heading of the corridor's x axis [rad] (range -3.141592653589793 .. 3.141592653589793)
+        # heading of the corridor's x axis in the world [rad] (range -3.141592653589793 .. 3.141592653589793)
         yaw_rad: 0.0
-        # corridor length [m] (range 0.1 .. inf)
+        # corridor length [m] (range 0.3 .. 500.0)
         length_m: 12.0
-        # corridor width [m] (range 0.1 .. inf)
+        # corridor width [m] (range 0.3 .. 50.0)
         width_m: 2.0
-        # corridor height [m] (range 0.1 .. inf)
+        # corridor height [m] (range 0.3 .. 50.0)
         height_m: 2.5
     body:
       # position of base_link's origin in the tracked object's frame [m]

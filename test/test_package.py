@@ -72,10 +72,11 @@ def test_package_xml_declares_every_ros_package_the_code_imports() -> None:
     assert not missing, f"package.xml lacks exec_depend for {sorted(missing)}"
 
 
-def test_every_built_node_has_its_parameter_file() -> None:
+def test_every_node_has_its_module_and_parameter_file() -> None:
     for spec in NODES:
-        if spec.built:
-            assert (ROOT / "config" / f"{spec.name}.yaml").is_file(), spec.name
+        module = spec.load()
+        assert callable(module.main) and module.NODE and module.CONFIG, spec.name
+        assert (ROOT / "config" / f"{spec.name}.yaml").is_file(), spec.name
 
 
 def test_lock_file_pins_every_requirement() -> None:

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_corridor.util.config import param
+
 
 @dataclass(frozen=True)
 class CorridorGeometry:
@@ -62,3 +64,31 @@ class CorridorGeometry:
         return bool(0.0 <= p[0] <= self.length_m
                     and abs(p[1]) <= self.half_width_m - margin_m
                     and abs(p[2]) <= self.half_height_m - margin_m)
+
+
+_DEFAULT = CorridorGeometry()
+
+
+@dataclass(frozen=True)
+class CorridorParams:
+    """The corridor as a parameter group (`corridor.*`), declared the same way by every node
+    that needs it (sim_node, velocity_observer, position_controller), so that one shared
+    parameter file (config/corridor.yaml) places it for all of them."""
+
+    origin_m: tuple[float, ...] = param(_DEFAULT.origin_m, "corridor entrance centre (on the "
+                                        "centre line, mid-height) in the world", unit="m")
+    yaw_rad: float = param(_DEFAULT.yaw_rad, "heading of the corridor's x axis in the world",
+                           min=-math.pi, max=math.pi, unit="rad")
+    length_m: float = param(_DEFAULT.length_m, "corridor length", min=0.3, max=500.0,
+                            unit="m")
+    width_m: float = param(_DEFAULT.width_m, "corridor width", min=0.3, max=50.0, unit="m")
+    height_m: float = param(_DEFAULT.height_m, "corridor height", min=0.3, max=50.0,
+                            unit="m")
+
+    def geometry(self) -> CorridorGeometry:
+        """The geometry; ValueError when origin_m does not have 3 values or is invalid."""
+        if len(self.origin_m) != 3:
+            raise ValueError(f"corridor.origin_m needs 3 values, got {self.origin_m}")
+        x, y, z = (float(v) for v in self.origin_m)
+        return CorridorGeometry((x, y, z), self.yaw_rad, self.length_m, self.width_m,
+                                self.height_m)

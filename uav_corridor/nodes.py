@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 from dataclasses import dataclass
+from types import ModuleType
 
 
 @dataclass(frozen=True)
@@ -17,9 +18,9 @@ class NodeSpec:
     def module(self) -> str:
         return f"uav_corridor.ros.{self.name}"
 
-    @property
-    def built(self) -> bool:
-        return importlib.util.find_spec(self.module) is not None
+    def load(self) -> ModuleType:
+        """The node's module (its `main`, `NODE` and `CONFIG`)."""
+        return importlib.import_module(self.module)
 
 
 NODES: tuple[NodeSpec, ...] = (

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from uav_corridor.corridor import CorridorParams
 from uav_corridor.estimation.estimator import (
     BodyOffsetConfig,
-    CorridorConfig,
     EstimatorConfig,
     VelocityEstimator,
     VisionFusionConfig,
@@ -132,7 +132,7 @@ def test_bad_body_offset_is_a_config_error(body: dict) -> None:
 
 
 def vision_estimator(**vision: object) -> VelocityEstimator:
-    corridor = CorridorConfig(origin_m=(4.0, 1.0, 1.25), yaw_rad=math.pi / 2, width_m=2.0,
+    corridor = CorridorParams(origin_m=(4.0, 1.0, 1.25), yaw_rad=math.pi / 2, width_m=2.0,
                               height_m=2.5)
     config = EstimatorConfig(vision=VisionFusionConfig(enabled=True, corridor=corridor,
                                                        **vision))

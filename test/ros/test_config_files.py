@@ -16,8 +16,6 @@ from uav_corridor.ros.testing import node_parameters
 from uav_corridor.util.config import defaults, flatten, is_config, param_meta
 from uav_corridor.util.net import free_port
 
-BUILT = [spec for spec in NODES if spec.built]
-
 
 def _described_fields(config_cls: type, prefix: str = ""):
     import typing
@@ -30,7 +28,7 @@ def _described_fields(config_cls: type, prefix: str = ""):
             yield f"{prefix}{field.name}", param_meta(field)
 
 
-@pytest.mark.parametrize("spec", BUILT, ids=[s.name for s in BUILT])
+@pytest.mark.parametrize("spec", NODES, ids=[s.name for s in NODES])
 def test_yaml_holds_every_parameter_with_its_default(spec: Any) -> None:
     module = importlib.import_module(spec.module)
     data = yaml.safe_load(config_file(f"{spec.name}.yaml").read_text())
@@ -40,14 +38,14 @@ def test_yaml_holds_every_parameter_with_its_default(spec: Any) -> None:
     assert in_yaml == in_code, f"regenerate with: uav-corridor params {spec.name} --write"
 
 
-@pytest.mark.parametrize("spec", BUILT, ids=[s.name for s in BUILT])
+@pytest.mark.parametrize("spec", NODES, ids=[s.name for s in NODES])
 def test_every_parameter_is_described(spec: Any) -> None:
     module = importlib.import_module(spec.module)
     for name, meta in _described_fields(module.CONFIG):
         assert meta["description"], f"{spec.name}: parameter {name} has no description"
 
 
-@pytest.mark.parametrize("spec", BUILT, ids=[s.name for s in BUILT])
+@pytest.mark.parametrize("spec", NODES, ids=[s.name for s in NODES])
 def test_node_declares_exactly_the_yaml_parameters(spec: Any, ros_context: Any) -> None:
     module = importlib.import_module(spec.module)
     # sockets the node opens go to free ports so that parallel runs never collide

@@ -17,6 +17,5 @@ def run(args: argparse.Namespace) -> int:
         if args.names:
             print(spec.name)
         else:
-            status = "" if spec.built else "  (not built yet)"
-            print(f"{spec.name:<{width}}  {spec.summary}{status}")
+            print(f"{spec.name:<{width}}  {spec.summary}")
     return 0

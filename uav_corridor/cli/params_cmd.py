@@ -4,7 +4,6 @@ parameter file (`--write` regenerates config/<node>.yaml)."""
 from __future__ import annotations
 
 import argparse
-import importlib
 
 from uav_corridor.cli.main import CliError
 from uav_corridor.nodes import UnknownNodeError, find_node
@@ -27,10 +26,7 @@ def run(args: argparse.Namespace) -> int:
         spec = find_node(args.node)
     except UnknownNodeError as exc:
         raise CliError(str(exc)) from None
-    if not spec.built:
-        raise CliError(f"node '{spec.name}' is planned but not built yet")
-    module = importlib.import_module(spec.module)
-    text = parameter_file(spec.name, module.CONFIG, HEADER.format(node=spec.name))
+    text = parameter_file(spec.name, spec.load().CONFIG, HEADER.format(node=spec.name))
     if args.write:
         path = config_file(f"{spec.name}.yaml")
         path.write_text(text)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 
 from uav_corridor.cli.main import CliError
 from uav_corridor.nodes import UnknownNodeError, find_node
@@ -21,7 +20,4 @@ def run(args: argparse.Namespace) -> int:
         spec = find_node(args.node)
     except UnknownNodeError as exc:
         raise CliError(str(exc)) from None
-    if not spec.built:
-        raise CliError(f"node '{spec.name}' is planned but not built yet")
-    module = importlib.import_module(spec.module)
-    return module.main([spec.name, *args.node_args])
+    return spec.load().main([spec.name, *args.node_args])

@@ -127,14 +127,11 @@ def bench_end_to_end(series: PoseSeries, seconds: float) -> tuple[np.ndarray, st
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from uav_corridor.nodes import find_node
     from uav_corridor.ros import qos, topics
     from uav_corridor.ros.conversions import stamp_to_s
     from uav_corridor.ros.testing import NodeProcess
     from uav_corridor.util.net import free_udp_port
 
-    if not find_node("mocap_bridge").built:
-        return np.empty(0), "mocap_bridge is not built: end-to-end run skipped"
     latencies: list[float] = []
     domain = 101 + os.getpid() % 100  # outside the test suite's 1..100
     os.environ["ROS_DOMAIN_ID"] = str(domain)  # inherited by the two node processes

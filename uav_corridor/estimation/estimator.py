@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.control.command import AttitudeThrustCommand
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.corridor import CorridorParams
 from uav_corridor.estimation.kalman import KalmanBackend, KalmanConfig
 from uav_corridor.estimation.known_input import (
     CommandHistory,
@@ -41,28 +41,6 @@ from uav_corridor.estimation.types import (
 )
 from uav_corridor.util.config import param
 
-_DEFAULT_CORRIDOR = CorridorGeometry()
-
-
-@dataclass(frozen=True)
-class CorridorConfig:
-    """Where the corridor is in the world (the same values as the sim's and the
-    controller's `CorridorGeometry`)."""
-
-    origin_m: tuple[float, ...] = param(_DEFAULT_CORRIDOR.origin_m,
-                                        "entrance centre point in the world", unit="m")
-    yaw_rad: float = param(_DEFAULT_CORRIDOR.yaw_rad, "heading of the corridor's x axis",
-                           min=-math.pi, max=math.pi, unit="rad")
-    length_m: float = param(_DEFAULT_CORRIDOR.length_m, "corridor length", min=0.1, unit="m")
-    width_m: float = param(_DEFAULT_CORRIDOR.width_m, "corridor width", min=0.1, unit="m")
-    height_m: float = param(_DEFAULT_CORRIDOR.height_m, "corridor height", min=0.1, unit="m")
-
-    def geometry(self) -> CorridorGeometry:
-        if len(self.origin_m) != 3:
-            raise EstimatorConfigError("corridor origin_m needs 3 values")
-        return CorridorGeometry(tuple(self.origin_m), self.yaw_rad, self.length_m,
-                                self.width_m, self.height_m)
-
 
 @dataclass(frozen=True)
 class VisionFusionConfig:
@@ -77,7 +55,7 @@ class VisionFusionConfig:
     mocap_timeout_s: float = param(
         0.05, "without a pose for this long, offsets advance the estimate's time themselves",
         min=0.001, max=5.0, unit="s")
-    corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    corridor: CorridorParams = field(default_factory=CorridorParams)
 
 
 @dataclass(frozen=True)

@@ -11,18 +11,30 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, TwistStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import (
+    Point,
+    PointStamped,
+    PoseStamped,
+    QuaternionStamped,
+    TwistStamped,
+    Vector3Stamped,
+)
+from nav_msgs.msg import Odometry, Path
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image, Joy
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.control.reference import Setpoint
 from uav_corridor.estimation.types import (
     CorridorOffsetMeasurement,
     PoseMeasurement,
     StateEstimate,
 )
+from uav_corridor.sim.types import ContactEvent, GroundTruth
 from uav_corridor.vision.camera import CameraInfoError, CameraModel
+from uav_corridor.vision.types import PrincipalLine
 
 
 class MessageConversionError(ValueError):
@@ -153,20 +165,29 @@ def measurement_to_pose(m: PoseMeasurement, frame_id: str) -> PoseStamped:
     return msg
 
 
-def estimate_to_odometry(est: StateEstimate, frame_id: str, child_frame_id: str) -> Odometry:
-    """Odometry with the pose in `frame_id` and the twist in `child_frame_id` (nav_msgs rule)."""
+def _odometry(stamp_s: float, frame_id: str, child_frame_id: str, position_m: np.ndarray,
+              orientation_xyzw: np.ndarray, velocity_m_s: np.ndarray) -> tuple[Odometry,
+                                                                             np.ndarray]:
+    """Odometry with the pose in `frame_id` and the world-frame velocity rotated into
+    `child_frame_id` (the nav_msgs rule); also returns the body <- world rotation matrix."""
     msg = Odometry()
-    msg.header.stamp = s_to_stamp(est.stamp_s)
+    msg.header.stamp = s_to_stamp(stamp_s)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     pose = msg.pose.pose
-    pose.position.x, pose.position.y, pose.position.z = map(float, est.position_m)
+    pose.position.x, pose.position.y, pose.position.z = map(float, position_m)
     pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = map(
-        float, est.orientation_xyzw)
-    r = Rotation.from_quat(est.orientation_xyzw).as_matrix().T  # body <- world (one call:
-    v_body = r @ np.asarray(est.velocity_m_s, float)            # this runs per mocap pose)
+        float, orientation_xyzw)
+    r = Rotation.from_quat(orientation_xyzw).as_matrix().T  # one call: runs per mocap pose
     msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = map(
-        float, v_body)
+        float, r @ np.asarray(velocity_m_s, float))
+    return msg, r
+
+
+def estimate_to_odometry(est: StateEstimate, frame_id: str, child_frame_id: str) -> Odometry:
+    """Odometry with the pose in `frame_id` and the twist in `child_frame_id` (nav_msgs rule)."""
+    msg, r = _odometry(est.stamp_s, frame_id, child_frame_id, est.position_m,
+                       est.orientation_xyzw, est.velocity_m_s)
     pose_cov = np.zeros((6, 6))
     pose_cov[:3, :3] = est.position_cov
     pose_cov[3:, 3:] = np.eye(3) * 1e-4  # orientation is passed through from the mocap
@@ -233,7 +254,6 @@ def joy_to_command(msg: Joy) -> AttitudeThrustCommand:
 
 
 # --- position controller inputs (goal, path, corridor offset) --------------------------------
-# Message types are imported where used so that this section leaves the shared imports alone.
 
 def goal_to_point(msg: PoseStamped) -> tuple[tuple[float, float, float], float | None]:
     """Hover goal -> (world point, yaw or None when the orientation is unset/invalid)."""
@@ -247,10 +267,10 @@ def goal_to_point(msg: PoseStamped) -> tuple[tuple[float, float, float], float |
     return (float(point[0]), float(point[1]), float(point[2])), yaw
 
 
-def path_to_waypoints(msg: object) -> list[tuple[float, float, float]]:
+def path_to_waypoints(msg: Path) -> list[tuple[float, float, float]]:
     """nav_msgs/Path -> world waypoints (orientations are not used)."""
     points = []
-    for i, pose in enumerate(msg.poses):  # type: ignore[attr-defined]
+    for i, pose in enumerate(msg.poses):
         p = pose.pose.position
         v = _finite(np.array([p.x, p.y, p.z]), f"path pose {i}")
         points.append((float(v[0]), float(v[1]), float(v[2])))
@@ -283,16 +303,16 @@ def odometry_to_state_tuple(msg: Odometry) -> tuple[float, tuple[float, float, f
     return stamp_to_s(msg.header.stamp), (p.x, p.y, p.z), (vx, vy, vz), (x, y, z, w)
 
 
-def corridor_offset_to_tuple(msg: object) -> tuple[float, float, float]:
+def corridor_offset_to_tuple(msg: Vector3Stamped) -> tuple[float, float, float]:
     """geometry_msgs/Vector3Stamped (y = y_r, z = z_r) -> (y_r, z_r, stamp_s)."""
-    v = msg.vector  # type: ignore[attr-defined]
+    v = msg.vector
     y_r, z_r = _finite(np.array([v.y, v.z]), "corridor offset")
-    return float(y_r), float(z_r), stamp_to_s(msg.header.stamp)  # type: ignore[attr-defined]
+    return float(y_r), float(z_r), stamp_to_s(msg.header.stamp)
 
 
 # --- velocity_observer (estimation) ----------------------------------------------------------
 
-def corridor_offset_to_measurement(msg: object) -> CorridorOffsetMeasurement:
+def corridor_offset_to_measurement(msg: Vector3Stamped) -> CorridorOffsetMeasurement:
     """geometry_msgs/Vector3Stamped (y = y_r, z = z_r) -> CorridorOffsetMeasurement."""
     y_r, z_r, stamp_s = corridor_offset_to_tuple(msg)
     return CorridorOffsetMeasurement(stamp_s, y_r, z_r)
@@ -310,7 +330,6 @@ def velocity_to_twist(stamp_s: float, velocity_m_s: np.ndarray, frame_id: str) -
 
 # --- vision pipeline: segments, vanishing point, rotation, corridor pose ---------------------
 # (camera_node / vanishing_point_node / corridor_pose_node; docs/ARCHITECTURE.md "Vision".)
-# Message types are imported where used so that this section leaves the shared imports alone.
 # Segment and line end points travel as points on the z = 1 m plane of the camera optical
 # frame (normalised undistorted coordinates), so RViz/Foxglove draw them in the camera frame;
 # the camera model turns them back into undistorted pixels.
@@ -339,12 +358,9 @@ def image_to_vision_array(msg: Image) -> np.ndarray:
     return arr
 
 
-def _line_marker(header: object, ns: str, marker_id: int, rgb: tuple[float, float, float],
-                 points_xy: np.ndarray) -> object:
+def _line_marker(header: Header, ns: str, marker_id: int, rgb: tuple[float, float, float],
+                 points_xy: np.ndarray) -> Marker:
     """A LINE_LIST marker through consecutive point pairs of (2M, 2) z = 1 coordinates."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker
-
     marker = Marker(header=header, ns=ns, id=marker_id, type=Marker.LINE_LIST,
                     action=Marker.ADD)
     marker.pose.orientation.w = 1.0
@@ -356,14 +372,12 @@ def _line_marker(header: object, ns: str, marker_id: int, rgb: tuple[float, floa
 
 
 def segments_to_markers(lines_px: np.ndarray, labels: np.ndarray, camera: CameraModel,
-                        header: object) -> object:
+                        header: Header) -> MarkerArray:
     """(N, 4) undistorted pixel segments + (N,) SegmentClass labels -> MarkerArray.
 
     One LINE_LIST marker per class (ns "vertical"/"horizontal"/"diagonal", id = class value,
     always all three, possibly empty), points on the z = 1 m plane, header = the image's.
     """
-    from visualization_msgs.msg import MarkerArray
-
     lines = np.asarray(lines_px, float).reshape(-1, 4)
     labels = np.asarray(labels).reshape(-1)
     if len(labels) != len(lines):
@@ -374,10 +388,8 @@ def segments_to_markers(lines_px: np.ndarray, labels: np.ndarray, camera: Camera
         for cls, ns in enumerate(SEGMENT_NAMESPACES)])
 
 
-def _marker_points(marker: object) -> np.ndarray:
+def _marker_points(marker: Marker) -> np.ndarray:
     """(2M, 2) x, y of a LINE_LIST marker's points, checked to lie on the z = 1 plane."""
-    from visualization_msgs.msg import Marker
-
     if marker.type != Marker.LINE_LIST:
         raise MessageConversionError(f"marker '{marker.ns}' is not a LINE_LIST")
     pts = np.array([(p.x, p.y, p.z) for p in marker.points], float).reshape(-1, 3)
@@ -389,7 +401,7 @@ def _marker_points(marker: object) -> np.ndarray:
     return pts[:, :2]
 
 
-def markers_to_segments(msg: object, camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+def markers_to_segments(msg: MarkerArray, camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     """/vision/segments MarkerArray -> (N, 4) undistorted pixel segments and (N,) int8 labels."""
     lines, labels = [np.zeros((0, 4))], [np.zeros(0, np.int8)]
     for marker in msg.markers:
@@ -401,25 +413,21 @@ def markers_to_segments(msg: object, camera: CameraModel) -> tuple[np.ndarray, n
     return np.concatenate(lines), np.concatenate(labels)
 
 
-def vanishing_point_to_msg(vp_px: tuple[float, float], header: object) -> object:
+def vanishing_point_to_msg(vp_px: tuple[float, float], header: Header) -> PointStamped:
     """Finite VP (u, v) pixels -> PointStamped (x = u, y = v, z = 0)."""
-    from geometry_msgs.msg import PointStamped
-
     msg = PointStamped(header=header)
     msg.point.x, msg.point.y = float(vp_px[0]), float(vp_px[1])
     return msg
 
 
-def msg_to_vanishing_point(msg: object) -> tuple[float, float]:
+def msg_to_vanishing_point(msg: PointStamped) -> tuple[float, float]:
     p = msg.point
     u, v = _finite(np.array([p.x, p.y]), "vanishing point")
     return float(u), float(v)
 
 
-def rotation_to_msg(rotation: np.ndarray, header: object) -> object:
+def rotation_to_msg(rotation: np.ndarray, header: Header) -> QuaternionStamped:
     """R_c_from_k (3x3) -> QuaternionStamped (x, y, z, w) in the camera optical frame."""
-    from geometry_msgs.msg import QuaternionStamped
-
     x, y, z, w = Rotation.from_matrix(_finite(np.asarray(rotation, float), "rotation")).as_quat()
     msg = QuaternionStamped(header=header)
     q = msg.quaternion
@@ -427,7 +435,7 @@ def rotation_to_msg(rotation: np.ndarray, header: object) -> object:
     return msg
 
 
-def msg_to_rotation(msg: object) -> np.ndarray:
+def msg_to_rotation(msg: QuaternionStamped) -> np.ndarray:
     """QuaternionStamped -> 3x3 R_c_from_k; the quaternion must have unit norm."""
     q = msg.quaternion
     quat = _finite(np.array([q.x, q.y, q.z, q.w]), "rotation quaternion")
@@ -437,15 +445,13 @@ def msg_to_rotation(msg: object) -> np.ndarray:
     return Rotation.from_quat(quat / norm).as_matrix()
 
 
-def principal_lines_to_markers(lines: tuple[object, ...], camera: CameraModel,
-                               header: object) -> object:
+def principal_lines_to_markers(lines: tuple[PrincipalLine | None, ...], camera: CameraModel,
+                               header: Header) -> MarkerArray:
     """The four principal lines (PrincipalLine or None, by Quadrant) -> MarkerArray.
 
     Marker ns "principal_lines", id = quadrant: a 2-point LINE_LIST on the z = 1 plane, or a
     DELETE when that quadrant has no line in this frame.
     """
-    from visualization_msgs.msg import Marker, MarkerArray
-
     markers = []
     for quadrant, line in enumerate(lines):
         if line is None:
@@ -474,9 +480,8 @@ def corridor_pose_to_msg(position: tuple[float, float, float], rotation: np.ndar
 
 
 def corridor_offset_to_msg(lateral: float, vertical: float, stamp: Time,
-                           frame_id: str) -> object:
+                           frame_id: str) -> Vector3Stamped:
     """Normalised offsets -> Vector3Stamped (x = 0 unused, y = y_r, z = z_r)."""
-    from geometry_msgs.msg import Vector3Stamped
 
     msg = Vector3Stamped()
     msg.header.stamp = stamp
@@ -488,26 +493,15 @@ def corridor_offset_to_msg(lateral: float, vertical: float, stamp: Time,
 
 # --- simulator (sim_node) ----------------------------------------------------------------------
 
-from geometry_msgs.msg import PointStamped  # noqa: E402 (this section's imports)
-
-from uav_corridor.sim.types import ContactEvent, GroundTruth  # noqa: E402
 
 
 def ground_truth_to_odometry(truth: GroundTruth, frame_id: str = "world",
                              child_frame_id: str = "base_link") -> Odometry:
     """`sim.types.GroundTruth` -> Odometry: pose in `frame_id`, twist (linear and angular) in
     `child_frame_id` as nav_msgs requires; covariances zero (it is the truth)."""
-    msg = Odometry()
-    msg.header.stamp = s_to_stamp(truth.stamp_s)
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = child_frame_id
-    pose = msg.pose.pose
-    pose.position.x, pose.position.y, pose.position.z = map(float, truth.position_m)
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = map(
-        float, truth.orientation_xyzw)
-    v_body = Rotation.from_quat(truth.orientation_xyzw).inv().apply(truth.velocity_m_s)
+    msg, _ = _odometry(truth.stamp_s, frame_id, child_frame_id, truth.position_m,
+                       truth.orientation_xyzw, truth.velocity_m_s)
     twist = msg.twist.twist
-    twist.linear.x, twist.linear.y, twist.linear.z = map(float, v_body)
     twist.angular.x, twist.angular.y, twist.angular.z = map(float, truth.angular_velocity_rad_s)
     return msg
 
@@ -521,7 +515,7 @@ def contact_to_point(event: ContactEvent, frame_id: str = "world") -> PointStamp
     return msg
 
 
-def setpoint_to_pose(setpoint: object, stamp_s: float, frame_id: str) -> PoseStamped:
+def setpoint_to_pose(setpoint: Setpoint, stamp_s: float, frame_id: str) -> PoseStamped:
     """The controller's reference (`control.reference.Setpoint`) as a PoseStamped: its
     position and its heading (yaw about world z)."""
     msg = PoseStamped()

@@ -31,7 +31,7 @@ from uav_corridor.control.controller import (
     VehicleConfig,
 )
 from uav_corridor.control.reference import ReferenceError
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.corridor import CorridorParams
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.conversions import (
     MessageConversionError,
@@ -47,24 +47,6 @@ from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
-
-
-@dataclass(frozen=True)
-class CorridorParams:
-    """The corridor's placement in the world (uav_corridor.corridor.CorridorGeometry)."""
-
-    origin_m: tuple[float, ...] = param((4.0, 0.0, 1.25), "entrance centre point in world",
-                                        unit="m")
-    yaw_rad: float = param(0.0, "heading of the corridor x axis in world", unit="rad")
-    length_m: float = param(12.0, "corridor length", min=0.1, unit="m")
-    width_m: float = param(2.0, "corridor width", min=0.1, unit="m")
-    height_m: float = param(2.5, "corridor height", min=0.1, unit="m")
-
-    def geometry(self) -> CorridorGeometry:
-        if len(self.origin_m) != 3:
-            raise ValueError("corridor.origin_m needs 3 values")
-        return CorridorGeometry(tuple(self.origin_m), self.yaw_rad,  # type: ignore[arg-type]
-                                self.length_m, self.width_m, self.height_m)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.corridor import CorridorParams
 from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.flight_controller import FlightControllerConfig
@@ -18,22 +18,6 @@ from uav_corridor.sim.platform import FRAMES
 from uav_corridor.sim.vicon_sender import ViconConfig
 from uav_corridor.sim.world import DecorConfig, RoomConfig
 from uav_corridor.util.config import param
-
-
-@dataclass(frozen=True)
-class CorridorConfig:
-    origin_m: tuple[float, ...] = param((4.0, 0.0, 1.25), "corridor entrance centre (on the "
-                                        "centre line, mid-height) in the world", unit="m")
-    yaw_rad: float = param(0.0, "heading of the corridor's x axis in the world", unit="rad")
-    length_m: float = param(12.0, "corridor length", min=0.5, max=500.0, unit="m")
-    width_m: float = param(2.0, "corridor width", min=0.3, max=50.0, unit="m")
-    height_m: float = param(2.5, "corridor height", min=0.3, max=50.0, unit="m")
-
-    def geometry(self) -> CorridorGeometry:
-        if len(self.origin_m) != 3:
-            raise ValueError(f"corridor.origin_m needs 3 values, got {self.origin_m}")
-        return CorridorGeometry(tuple(self.origin_m), self.yaw_rad, self.length_m,
-                                self.width_m, self.height_m)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -137,7 +121,7 @@ class SimConfig:
                                       unit="s")
     crash_speed_m_s: float = param(0.5, "contacts at or above this speed are reported as "
                                    "crashes", min=0.0, max=100.0, unit="m/s")
-    corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    corridor: CorridorParams = field(default_factory=CorridorParams)
     room: RoomConfig = field(default_factory=RoomConfig)
     decor: DecorConfig = field(default_factory=DecorConfig)
     vicon: ViconConfig = field(default_factory=ViconConfig)
