@@ -17,8 +17,10 @@ mocap_bridge:
       latency_s: 0.0
       # silence after which the stream is reported stale [s] (range 0.001 .. 10.0)
       stale_timeout_s: 0.05
-      # how poses are stamped: receive (arrival time) or frame_clock (frame number on a clock fitted to the arrivals, free of network and scheduling jitter) (one of: receive, frame_clock)
+      # how poses are stamped: receive (arrival time), frame_clock (frame number on a clock fitted to the arrivals, free of network and scheduling jitter) or frame_number (frame_epoch_s + frame / frame_rate_hz: a mocap clock synchronised with ours, as the simulator's is) (one of: receive, frame_clock, frame_number)
       stamp_mode: frame_clock
+      # time of frame 0 (frame_number mode) [s]
+      frame_epoch_s: 0.0
       # the Vicon system's frame rate (frame_clock mode) [Hz] (range 1.0 .. 2000.0)
       frame_rate_hz: 100.0
       # rotation Vicon world -> ROS world as roll, pitch, yaw (ZYX) [rad]

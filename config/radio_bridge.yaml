@@ -58,10 +58,10 @@ radio_bridge:
     limits:
       # command silence after which failsafe frames go out [s] (range 0.005 .. 5.0)
       command_timeout_s: 0.1
-      # throttle of the failsafe frames (fraction of max) (range 0.0 .. 1.0)
-      failsafe_thrust: 0.0
-      # arm switch state in the failsafe frames
-      failsafe_armed: false
+      # failsafe throttle after an armed command, as a fraction of its throttle (a slow descent from a hover) (range 0.0 .. 1.0)
+      failsafe_descent_ratio: 0.9
+      # silence after which the failsafe frames disarm (the descent should have landed by then) [s] (range 0.0 .. 600.0)
+      failsafe_disarm_after_s: 10.0
       # max rate of change of a stick channel [us/s] (range 1.0 .. inf)
       stick_slew_us_per_s: 10000.0
       # max rate of change of the throttle [us/s] (range 1.0 .. inf)

@@ -18,6 +18,10 @@ nodes:
         rate_hz: 15.0          # two cores: the CPU renderer and the vision share them
       lockstep:
         enabled: true
+        # the controller ticks on odometry (below), so the loop closes without /clock:
+        # creep only as a last resort, and give a stalled ground station 2 s of wall time
+        creep_real_time_factor: 0.05
+        wall_timeout_s: 2.0
   - node: camera_node
     params_files: [camera_node.yaml]
     parameters:
@@ -29,12 +33,20 @@ nodes:
     params_files: [corridor_pose_node.yaml]
   - node: mocap_bridge
     params_files: [mocap_bridge.yaml]
+    parameters:
+      stream:
+        # the sim's Vicon frame n is the pose at n / 100 s of sim time: stamp from the frame
+        # number, not from this process's /clock, which lags when the machine is busy
+        stamp_mode: frame_number
   - node: velocity_observer
     params_files: [velocity_observer.yaml]
   - node: position_controller
     params_files: [position_controller.yaml]
     parameters:
       platform: micro_quad
+      # a command for every new odometry (the 200 Hz timer keeps running): the loop
+      # sim -> mocap -> observer -> controller -> radio closes without waiting for /clock
+      tick_on_odometry: true
       mission:
         takeoff_height_m: 1.25
   - node: radio_bridge

@@ -19,16 +19,23 @@ def core(**limits) -> RadioCore:
 
 
 def test_failsafe_from_start_and_after_silence() -> None:
-    c = core(failsafe_thrust=0.2)
+    c = core(failsafe_descent_ratio=0.8, failsafe_disarm_after_s=5.0)
     out = c.output(0.0)
     assert out.failsafe and out.reason == "no command yet"
     assert out.channels_us[STICKS.arm_channel] == STICKS.low_us
-    assert out.command.thrust == pytest.approx(0.2)
+    assert out.command.thrust == 0.0
     c.accept(AttitudeThrustCommand(1.0, 0.1, 0.0, 0.0, 0.5, True), 1.0)
     assert not c.output(1.05).failsafe
-    late = c.output(1.2)
+    late = c.output(1.2)  # the ground station went silent in flight: level, slow descent
     assert late.failsafe and "silent" in late.reason
+    assert late.command.armed and late.command.roll_rad == pytest.approx(0.0, abs=1e-3)
+    assert late.command.thrust == pytest.approx(0.4, abs=1e-3)
     assert late.channels_us[5] == late.channels_us[6] == STICKS.centre_us  # aux channels
+    landed = c.output(6.5)  # silent for longer than failsafe_disarm_after_s: disarmed
+    assert landed.failsafe and not landed.command.armed and landed.command.thrust == 0.0
+    c.accept(AttitudeThrustCommand(7.0, 0.0, 0.0, 0.0, 0.0, False), 7.0)
+    assert not c.output(7.01).command.armed
+    assert not c.output(8.0).command.armed  # silent after a disarmed command: disarmed
 
 
 def test_non_finite_command_keeps_the_previous_one() -> None:

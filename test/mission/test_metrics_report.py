@@ -37,7 +37,8 @@ def synthetic_log(hover_offset_m: float = 0.01, lateral_m: float = 0.05) -> Flig
         vision_offsets=Series(vis_t, vision),
         commands=Series(t, np.column_stack([np.zeros((len(t), 3)), np.full(len(t), 0.5),
                                             np.ones(len(t))])),
-        phases=phase_spans([(0.0, "hover_start"), (10.0, "corridor")], 40.0),
+        phases=phase_spans([(0.0, "hover_start"), (10.0, "corridor"), (38.5, "landing")],
+                           40.0),
         contacts=((39.0, (16.0, 0.0, 0.0)),))  # the touchdown
 
 
@@ -75,3 +76,13 @@ def test_report_writes_markdown_html_and_plots(tmp_path: Path) -> None:
     data = json.loads(files.json.read_text())
     assert data["complete"] is True
     assert data["metrics"]["corridor_lateral_rms_frac"] == pytest.approx(0.05)
+
+
+def test_a_floor_contact_in_flight_is_a_crash_not_a_touchdown() -> None:
+    import dataclasses
+
+    log = dataclasses.replace(synthetic_log(), contacts=((20.0, (9.0, 0.0, 0.0)),
+                                                           (39.0, (16.0, 0.0, 0.0))))
+    m = compute_metrics(log, settle_s=1.0)
+    assert (m.contacts, m.floor_contacts) == (1, 1)
+    assert [c.name for c in verdict_criteria(m) if not c.passed] == ["wall contacts"]

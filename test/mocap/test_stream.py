@@ -119,3 +119,10 @@ def test_frame_clock_restarts_when_time_jumps() -> None:
 def test_receive_stamp_mode() -> None:
     stream = MocapStream(MocapStreamConfig(stamp_mode="receive"))
     assert stream.ingest(datagram(7, UAV), "127.0.0.1", 3.21)[0].measurement.stamp_s == 3.21
+
+
+def test_frame_number_stamp_mode_uses_the_synchronised_mocap_clock() -> None:
+    stream = MocapStream(MocapStreamConfig(stamp_mode="frame_number", frame_rate_hz=100.0,
+                                           frame_epoch_s=2.0, latency_s=0.004))
+    pose = stream.ingest(datagram(150, UAV), "127.0.0.1", 99.0)[0]  # receive time ignored
+    assert pose.measurement.stamp_s == pytest.approx(2.0 + 1.5 - 0.004)

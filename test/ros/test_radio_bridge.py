@@ -117,11 +117,15 @@ def test_dsm2_frames_carry_the_commanded_channels(fmt: str, ros_context: Any, ex
     decoded = results[-1].spektrum_us
     for channel, us in expected.items():
         assert abs(decoded[channel] - us) <= 1.2  # one count is 0.583 / 1.166 us
-    # silence: failsafe frames again
+    # silence in flight: failsafe frames of a level, slow descent, still armed (after the
+    # slew limit has brought the sticks back: 10 frames)
     n = rx.drain()
-    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 3, 5.0)
+    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 10, 5.0)
     last = independent_counts(rx.datagrams[-1], bits)
-    assert last[sticks.arm_channel] < px4_count(sticks.centre_us, bits)
+    assert last[sticks.arm_channel] > px4_count(sticks.centre_us, bits)
+    descent = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.9 * CMD.thrust, True)
+    for channel, us in sticks.command_to_us(descent).items():
+        assert abs(last[channel] - px4_count(us, bits)) <= 1.0, channel
     assert bridge.diagnostics.report().values["failsafe frames count"] != "0"
 
 
@@ -180,13 +184,14 @@ def test_mavlink_messages_decode_to_the_command(message: str, ros_context: Any,
         assert (last.y, last.x, last.z) == (round(1000 * CMD.roll_rad / sticks.max_tilt_rad),
                                             round(1000 * CMD.pitch_rad / sticks.max_tilt_rad),
                                             round(1000 * CMD.thrust))
-    # silence: failsafe setpoints (zero thrust) and a disarm command
+    # silence in flight: level setpoints at 0.9 x the last thrust, no disarm command
     n = rx.drain()
     assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 5, 5.0)
     tail = _parse(rx.datagrams[n:])
-    assert any(m.get_type() == "COMMAND_LONG" and m.param1 == 0.0 for m in tail)
+    assert not any(m.get_type() == "COMMAND_LONG" and m.param1 == 0.0 for m in tail)
     final = [m for m in tail if m.get_type() == message.upper()][-1]
-    assert (final.thrust if message == "set_attitude_target" else final.z) == 0
+    thrust = final.thrust if message == "set_attitude_target" else final.z / 1000.0
+    assert thrust == pytest.approx(0.9 * CMD.thrust, abs=2e-3)
 
 
 @pytest.mark.realdata

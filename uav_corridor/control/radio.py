@@ -2,9 +2,15 @@
 
 Every frame is built from the latest finite command, turned into stick pulse widths by the
 `StickMapping`, clamped to the endpoints and slew-rate limited per channel. Before the first
-command, and whenever no command arrived for `command_timeout_s`, the output is the failsafe:
-sticks centred, throttle at `failsafe_thrust`, arm switch per `failsafe_armed` - a real
-transmitter never goes quiet. `DsmEncoder` turns the channels into DSM frames.
+command, and whenever no command arrived for `command_timeout_s`, the output is the failsafe
+- a real transmitter never goes quiet:
+- before any command, or after a disarmed one: disarmed, throttle low, sticks centred;
+- after an armed command (the ground station died in flight): level sticks, the arm switch
+  kept on and the throttle at `failsafe_descent_ratio` times the last commanded throttle (a
+  slow descent from a hover), until `failsafe_disarm_after_s` of silence; then disarmed.
+  Cutting the motors in the air would drop the vehicle; holding the throttle would let it
+  drift for ever. When commands come back they take over at once.
+`DsmEncoder` turns the channels into DSM frames.
 """
 
 from __future__ import annotations
@@ -24,9 +30,12 @@ class RadioLimits:
 
     command_timeout_s: float = param(0.1, "command silence after which failsafe frames go out",
                                      min=0.005, max=5.0, unit="s")
-    failsafe_thrust: float = param(0.0, "throttle of the failsafe frames (fraction of max)",
-                                   min=0.0, max=1.0)
-    failsafe_armed: bool = param(False, "arm switch state in the failsafe frames")
+    failsafe_descent_ratio: float = param(
+        0.9, "failsafe throttle after an armed command, as a fraction of its throttle (a slow "
+        "descent from a hover)", min=0.0, max=1.0)
+    failsafe_disarm_after_s: float = param(
+        10.0, "silence after which the failsafe frames disarm (the descent should have "
+        "landed by then)", min=0.0, max=600.0, unit="s")
     stick_slew_us_per_s: float = param(10000.0, "max rate of change of a stick channel",
                                        min=1.0, unit="us/s")
     throttle_slew_us_per_s: float = param(10000.0, "max rate of change of the throttle",
@@ -71,8 +80,15 @@ class RadioCore:
         return now_s - self._cmd_time_s
 
     def failsafe_command(self, now_s: float) -> AttitudeThrustCommand:
-        return AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, self.limits.failsafe_thrust,
-                                     self.limits.failsafe_armed)
+        """Level sticks; a descent while the last command was armed and the silence is
+        shorter than `failsafe_disarm_after_s`, disarmed otherwise."""
+        last = self._cmd
+        descending = last is not None and last.armed and \
+            self.silent_s(now_s) < self.limits.failsafe_disarm_after_s
+        if descending:
+            return AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, last.thrust *
+                                         self.limits.failsafe_descent_ratio, True)
+        return AttitudeThrustCommand.disarmed(now_s)
 
     def output(self, now_s: float) -> RadioOutput:
         if self._cmd is None:

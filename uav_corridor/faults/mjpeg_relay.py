@@ -10,23 +10,26 @@ corridor-less view: a featureless wall, the frame's mean colour plus sensor nois
 parameter; nothing in the nodes changes. Upstream is (re)connected with a short back-off,
 so the relay may start before the sim does.
 
-The multipart reader is written here: the standard library's http.client does the HTTP,
-and no installed library parses an endless multipart stream part by part.
+The HTTP GET and the multipart reader are written here (a socket and a dozen lines): no
+installed library parses an endless multipart stream part by part, and owning the socket
+lets `close()` wake the reader at once.
 """
 
 from __future__ import annotations
 
 import collections
-import http.client
+import contextlib
+import socket
 import threading
 from collections.abc import Iterator
+from typing import BinaryIO
 from types import TracebackType
 from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
 
-from uav_corridor.camera.mjpeg import MjpegServer
+from uav_corridor.camera.mjpeg import MjpegServer, encode_jpeg
 from uav_corridor.faults.schedule import Clock, FaultSchedule, WallClock
 from uav_corridor.util.net import LOOPBACK
 
@@ -36,6 +39,7 @@ COUNTERS = ("received", "passed", "freeze", "repeat", "black", "blank", "upstrea
 BLANK_NOISE = 2.0
 #: a part larger than this is not a camera frame
 MAX_PART_BYTES = 16 * 1024 * 1024
+MAX_HEADER_BYTES = 4096
 _RECONNECT_S = 0.2
 
 
@@ -43,20 +47,20 @@ class RelayError(ValueError):
     """An upstream stream that does not look like MJPEG."""
 
 
-def read_parts(stream: http.client.HTTPResponse) -> Iterator[bytes]:
+def read_parts(stream: BinaryIO) -> Iterator[bytes]:
     """The JPEG bodies of a multipart stream, one per part, until the stream ends.
 
     Each part: a `--boundary` line, headers with Content-Length, a blank line, the body.
     """
     while True:
-        line = stream.readline()
+        line = stream.readline(MAX_HEADER_BYTES)
         if not line:
             return
         if not line.startswith(b"--"):
             continue  # the CRLF after a body, or preamble
         length = -1
-        while True:
-            header = stream.readline()
+        for _ in range(100):
+            header = stream.readline(MAX_HEADER_BYTES)
             if not header:
                 return
             header = header.strip()
@@ -68,6 +72,8 @@ def read_parts(stream: http.client.HTTPResponse) -> Iterator[bytes]:
                     length = int(value.strip())
                 except ValueError:
                     raise RelayError(f"bad Content-Length {value!r}") from None
+        else:
+            raise RelayError("a part with more than 100 header lines")
         if not 0 < length <= MAX_PART_BYTES:
             raise RelayError(f"part without a usable Content-Length ({length})")
         body = stream.read(length)
@@ -100,7 +106,7 @@ class MjpegFaultRelay:
         self._black: dict[tuple[int, ...], bytes] = {}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._conn: http.client.HTTPConnection | None = None
+        self._sock: socket.socket | None = None
 
     @property
     def url(self) -> str:
@@ -115,12 +121,10 @@ class MjpegFaultRelay:
 
     def close(self) -> None:
         self._stop.set()
-        conn = self._conn
-        if conn is not None and conn.sock is not None:
-            try:
-                conn.sock.shutdown(2)
-            except OSError:
-                pass
+        sock = self._sock
+        if sock is not None:  # wake the reader blocked on the upstream
+            with contextlib.suppress(OSError):
+                sock.shutdown(socket.SHUT_RDWR)
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         self.server.close()
@@ -136,24 +140,38 @@ class MjpegFaultRelay:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            conn = http.client.HTTPConnection(self._host, self._port, timeout=self.timeout_s)
-            self._conn = conn
             try:
-                conn.request("GET", self._path)
-                response = conn.getresponse()
-                if response.status != 200:
-                    raise RelayError(f"upstream answered {response.status} {response.reason}")
-                self.counters["upstream_connects"] += 1
-                for jpeg in read_parts(response):
+                with socket.create_connection((self._host, self._port),
+                                              timeout=self.timeout_s) as sock:
+                    self._sock = sock
                     if self._stop.is_set():
-                        break
-                    self._relay(jpeg)
-            except (OSError, http.client.HTTPException, RelayError) as exc:
+                        return
+                    with sock.makefile("rb") as stream:
+                        self._open_stream(sock, stream)
+                        self.counters["upstream_connects"] += 1
+                        for jpeg in read_parts(stream):
+                            if self._stop.is_set():
+                                return
+                            self._relay(jpeg)
+            except (OSError, RelayError) as exc:
                 self.counters["upstream_errors"] += 1
                 self.last_error = f"{type(exc).__name__}: {exc}"
             finally:
-                conn.close()
+                self._sock = None
             self._stop.wait(_RECONNECT_S)
+
+    def _open_stream(self, sock: socket.socket, stream: BinaryIO) -> None:
+        """Send the GET and read the response head; RelayError unless it is a 200."""
+        sock.sendall(f"GET {self._path} HTTP/1.1\r\nHost: {self._host}:{self._port}\r\n"
+                     f"Connection: close\r\n\r\n".encode("ascii"))
+        status = stream.readline(MAX_HEADER_BYTES)
+        fields = status.split(None, 2)
+        if len(fields) < 2 or not fields[0].startswith(b"HTTP/") or fields[1] != b"200":
+            raise RelayError(f"upstream answered {status[:80]!r}")
+        for _ in range(100):
+            if stream.readline(MAX_HEADER_BYTES) in (b"\r\n", b"\n", b""):
+                return
+        raise RelayError("upstream response head has more than 100 lines")
 
     def _relay(self, jpeg: bytes) -> None:
         self.counters["received"] += 1
@@ -175,18 +193,12 @@ class MjpegFaultRelay:
         if image is None:  # not decodable: serve nothing for it
             return
         if kind == "black":
-            if image.shape not in self._black:
-                self.server.publish(np.zeros_like(image))
-                self._black[image.shape] = self.server_latest()
-            else:
-                self.server.publish_jpeg(self._black[image.shape])
+            if image.shape not in self._black:  # encoded once per frame size
+                self._black[image.shape] = encode_jpeg(np.zeros_like(image),
+                                                       self.server.jpeg_quality)
+            self.server.publish_jpeg(self._black[image.shape])
             return
         self.server.publish(blank_view(image, self._rng))
-
-    def server_latest(self) -> bytes:
-        frame = self.server._store.get()  # the JPEG just encoded, to serve it again
-        assert frame is not None
-        return frame.value
 
 
 def blank_view(image: np.ndarray, rng: np.random.Generator,

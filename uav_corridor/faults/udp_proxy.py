@@ -174,6 +174,10 @@ class UdpFaultLink:
     def address(self) -> str:
         return f"{self.config.listen_host}:{self.port}"
 
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
     def start(self) -> UdpFaultLink:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name=f"proxy-{self.config.name}",

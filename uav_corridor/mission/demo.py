@@ -101,16 +101,22 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
                                      "mavlink_url": f"udpout:127.0.0.1:{mavlink}"})
         sets.setdefault("camera_node", {})["source"] = \
             f"http://127.0.0.1:{video}/stream.mjpg"
+    return with_parameters(base, sets)
+
+
+def with_parameters(spec: GraphSpec, sets: dict[str, dict[str, Any]]) -> GraphSpec:
+    """`spec` with dotted parameters (`{"sim_node": {"vicon.port": 1}}`) set per node name;
+    ValueError for a node the graph lacks."""
     nodes = []
-    for entry in base.nodes:
+    for entry in spec.nodes:
         params = yaml.safe_load(yaml.safe_dump(entry.parameters)) or {}  # deep copy
         for dotted, value in sets.get(entry.name, {}).items():
             _deep_update(params, dotted, value)
         nodes.append(dataclasses.replace(entry, parameters=params))
     missing = set(sets) - {n.name for n in nodes}
     if missing:
-        raise ValueError(f"graph {base.name} lacks nodes {sorted(missing)}")
-    return dataclasses.replace(base, nodes=tuple(nodes))
+        raise ValueError(f"graph {spec.name} lacks nodes {sorted(missing)}")
+    return dataclasses.replace(spec, nodes=tuple(nodes))
 
 
 def node_entry(spec: GraphSpec, name: str) -> NodeEntry:

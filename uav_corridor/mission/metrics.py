@@ -9,8 +9,9 @@
 - velocity estimate RMS: 3D error of the estimated velocity against the truth;
 - closest approach: the smallest distance from the vehicle's centre to a wall, the floor or the
   ceiling while inside the corridor and flying (takeoff and landing excluded);
-- contacts: every contact the simulator reported, split into touchdowns (the contact point
-  on the floor plane) and collisions (walls, ceiling, doors).
+- contacts: every contact the simulator reported, split into touchdowns (on the floor plane,
+  outside the flight phases: before the takeoff, at the landing) and collisions (walls,
+  ceiling, doors, and the floor hit in flight).
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from uav_corridor.mission.flightlog import FlightLog, Series
 HOVER_PHASES = ("hover", "hover_start", "hover_end")
 #: phases on or near the ground: not counted in the closest approach to the floor
 GROUND_PHASES = ("preflight", "arming", "takeoff", "landing", "done", "failed")
+#: phases in the air: a floor contact in one of them is a crash, not a touchdown
+FLIGHT_PHASES = ("hover_start", "corridor", "hover_end", "hover", "waypoints")
 #: a contact point this close to the floor plane is a touchdown, not a collision
 FLOOR_TOLERANCE_M = 0.02
 CORRIDOR_PHASES = ("corridor",)
@@ -153,7 +156,10 @@ def compute_metrics(log: FlightLog, settle_s: float = 2.0,
             closest = float(gaps.min())
 
     floor_z = corridor.origin_m[2] - corridor.half_height_m
-    on_floor = sum(1 for _t, p in log.contacts if p[2] <= floor_z + FLOOR_TOLERANCE_M)
+    times = np.array([t for t, _p in log.contacts])
+    on_ground = _in_phases(log, times, exclude=FLIGHT_PHASES) if len(times) else times
+    on_floor = sum(1 for (_t, p), ground in zip(log.contacts, on_ground, strict=True)
+                   if ground and p[2] <= floor_z + FLOOR_TOLERANCE_M)
     return FlightMetrics(
         hover_rms_m=hover, tracking_rms_m=tracking,
         corridor_lateral_rms_frac=_rms(lat), corridor_vertical_rms_frac=_rms(ver),

@@ -35,10 +35,13 @@ class MocapStreamConfig:
                              min=0.0, max=1.0, unit="s")
     stale_timeout_s: float = param(0.05, "silence after which the stream is reported stale",
                                    min=0.001, max=10.0, unit="s")
-    stamp_mode: str = param("frame_clock", "how poses are stamped: receive (arrival time) or "
+    stamp_mode: str = param("frame_clock", "how poses are stamped: receive (arrival time), "
                             "frame_clock (frame number on a clock fitted to the arrivals, "
-                            "free of network and scheduling jitter)",
-                            choices=("receive", "frame_clock"))
+                            "free of network and scheduling jitter) or frame_number "
+                            "(frame_epoch_s + frame / frame_rate_hz: a mocap clock synchronised "
+                            "with ours, as the simulator's is)",
+                            choices=("receive", "frame_clock", "frame_number"))
+    frame_epoch_s: float = param(0.0, "time of frame 0 (frame_number mode)", unit="s")
     frame_rate_hz: float = param(100.0, "the Vicon system's frame rate (frame_clock mode)",
                                  min=1.0, max=2000.0, unit="Hz")
     world_from_vicon_rpy_rad: tuple[float, ...] = param(
@@ -162,6 +165,8 @@ class MocapStream:
     def _stamp(self, frame_number: int, receive_time_s: float) -> float:
         if self.config.stamp_mode == "receive":
             return receive_time_s
+        if self.config.stamp_mode == "frame_number":
+            return self.config.frame_epoch_s + frame_number / self.config.frame_rate_hz
         return self.frame_clock.stamp(frame_number, receive_time_s)
 
     def _accept_frame(self, frame_number: int) -> bool:

@@ -1,0 +1,103 @@
+"""The fault scenarios of issue 10, grouped into as few flights as their outcomes allow.
+
+Each scenario is one closed-loop flight (fast mode, short corridor): a script of steps
+(`faults.script`), the restart policies it needs, when the flight ends, and the outcome it
+expects in words (the checks are in `faults.outcomes`, the measured figures in
+docs/reliability.md "Faults in flight").
+
+- `ride_through`: faults the graph must fly through, the mission completing within the
+  acceptance figures: 20 % random loss on the Vicon and radio links for the whole flight, a
+  0.3 s Vicon blackout in the first hover, vanishing_point_node killed (SIGKILL) in the
+  first hover and restarted (`restart: on-failure`), a 2 s camera freeze, 2 s of black
+  frames and 2 s of a corridor-less view in the corridor, and a 0.5 s burst of corrupted
+  radio frames in the last hover.
+- `mocap_lost`: a 3 s Vicon blackout in the first hover: the controller's stale-odometry
+  failsafe (level hold, then an open-loop descent); no wall contact; the vehicle ends
+  disarmed on the floor.
+- `radio_lost`: the radio link cut for 6 s in the first hover: the vehicle's receiver
+  failsafe (level descent, disarm on touchdown); no wall contact; the vehicle stays
+  disarmed when the link returns (the ground station still asks for climb thrust, and the
+  flight controller arms only at low throttle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from uav_corridor.faults.script import Step
+
+#: how a flight ends: "mission" (the mission node reports done or failed) or "landed" (the
+#: vehicle rests disarmed on the floor, `settle_s` after the last scripted fault ended)
+ENDS = ("mission", "landed")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    summary: str
+    expected: str
+    steps: tuple[Step, ...]
+    restart: tuple[tuple[str, str], ...] = ()  # (node, policy) for the graph entries
+    end: str = "mission"
+    settle_s: float = 3.0
+    corridor_length_m: float = 4.0
+    hover_s: float = 3.0
+    radio: str = "dsm2"  # radio_bridge protocol: dsm2 or mavlink
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.end not in ENDS:
+            raise ValueError(f"scenario {self.name}: end must be one of {ENDS}")
+
+    @property
+    def kills(self) -> tuple[Step, ...]:
+        return tuple(s for s in self.steps if s.is_kill)
+
+
+RIDE_THROUGH = Scenario(
+    "ride_through",
+    "20 % loss on Vicon and radio all flight; Vicon blackout 0.3 s; vision node killed and "
+    "restarted; camera freeze, black frames, corridor-less view 2 s each in the corridor; "
+    "corrupted radio burst",
+    "the mission completes within the acceptance figures and without contact; the 0.3 s "
+    "blackout costs at most a level-hold failsafe shorter than failsafe.hold_s after which "
+    "the interrupted phase carries on; vision reports nothing during each camera fault "
+    "(the controller flies on mocap alone) and resumes after it; the killed node is "
+    "restarted, nothing else exits, and its offsets come back; corrupted radio frames are "
+    "counted by the sim's receiver, and neither the receiver failsafe nor a disarm follows",
+    (
+        Step("vicon", "loss", probability=0.2, direction="forward"),
+        Step("radio", "loss", probability=0.2, direction="both"),
+        Step("node:vanishing_point_node", "kill", phase="hover_start", after_s=0.3),
+        Step("vicon", "blackout", phase="hover_start", after_s=1.2, duration_s=0.3),
+        Step("camera", "freeze", phase="corridor", after_s=3.0, duration_s=2.0),
+        Step("camera", "black", phase="corridor", after_s=7.0, duration_s=2.0),
+        Step("camera", "blank", phase="corridor", after_s=11.0, duration_s=2.0),
+        Step("radio", "corrupt", phase="hover_end", after_s=0.5, duration_s=0.5,
+             direction="forward"),
+    ),
+    restart=(("vanishing_point_node", "on-failure"),),
+    radio="mavlink",
+)
+
+MOCAP_LOST = Scenario(
+    "mocap_lost",
+    "Vicon blackout of 3 s in the first hover",
+    "the controller's failsafe: odometry stale after failsafe.odometry_timeout_s, level "
+    "attitude at the learnt hover thrust for failsafe.hold_s, then a level open-loop "
+    "descent; no wall or ceiling contact; the vehicle ends disarmed on the floor",
+    (Step("vicon", "blackout", phase="hover_start", after_s=1.0, duration_s=3.0),),
+    end="landed",
+)
+
+RADIO_LOST = Scenario(
+    "radio_lost",
+    "radio link cut (both ways) for 6 s in the first hover",
+    "the vehicle's receiver failsafe after fc.failsafe_timeout_s: level descent at "
+    "fc.failsafe_descent_hover_ratio x hover thrust, disarmed on touchdown; no wall or "
+    "ceiling contact; when the link returns the vehicle stays disarmed",
+    (Step("radio", "blackout", phase="hover_start", after_s=1.0, duration_s=6.0),),
+    end="landed",
+)
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (RIDE_THROUGH, MOCAP_LOST, RADIO_LOST)}
