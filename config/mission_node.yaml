@@ -19,3 +19,5 @@ mission_node:
       max_request_attempts: 5
       # wait after a refused service call before trying again [s] (range 0.0 .. 60.0)
       retry_interval_s: 1.0
+      # fly back along the track and through the corridor again while the mission has run less than this since the takeoff (0 = one pass) [s] (range 0.0 .. 86400.0)
+      repeat_until_s: 0.0

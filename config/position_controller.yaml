@@ -101,6 +101,10 @@ position_controller:
       idle_thrust: 0.0
       # time at idle thrust after arming before a takeoff starts (flight controllers arm only at low throttle) [s] (range 0.0 .. 5.0)
       arm_settle_s: 0.5
+      # time into the climb by which the vehicle must have left the ground, or the takeoff is aborted (disarmed) [s] (range 0.1 .. 30.0)
+      takeoff_check_s: 2.0
+      # climb that counts as having left the ground (at most half the reference's climb by the check) [m] (range 0.01 .. inf)
+      takeoff_min_climb_m: 0.1
     failsafe:
       # odometry older than this is stale [s] (range 0.005 .. inf)
       odometry_timeout_s: 0.1

@@ -219,6 +219,33 @@ def test_takeoff_waits_at_idle_after_arming() -> None:
     assert ctrl.tick(1.55).command.thrust > 0.3  # climbing
 
 
+@pytest.mark.parametrize("climb_speed, lifted_m, aborted", [
+    (0.5, 0.0, True),     # never left the floor: the FC did not arm
+    (0.5, 0.09, True),    # a hop is not a climb
+    (0.5, 0.12, False),
+    (0.05, 0.06, False),  # a slow climb: half the reference's 0.1 m by the check is enough
+    (0.05, 0.04, True),
+])
+def test_a_takeoff_that_does_not_leave_the_ground_is_aborted(
+        climb_speed: float, lifted_m: float, aborted: bool) -> None:
+    ctrl = make(climb_speed_m_s=climb_speed, arm_settle_s=0.5, takeoff_check_s=2.0)
+    ctrl.update_state(State.from_arrays(0.0, (1, 0, 0), (0, 0, 0), (0, 0, 0, 1)))
+    assert ctrl.arm(True, 0.0).ok and ctrl.takeoff(0.0).ok
+    t, reasons = 0.0, set()
+    while t < 2.6:  # the climb starts at 0.5 s, the check is at 2.5 s
+        z = lifted_m if t > 1.0 else 0.0
+        ctrl.update_state(State.from_arrays(t, (1, 0, z), (0, 0, 0), (0, 0, 0, 1)))
+        reasons.add(ctrl.tick(t).reason)
+        if t < 2.49:
+            assert ctrl.phase is Phase.TAKEOFF
+        t += DT
+    assert (ctrl.phase is Phase.DISARMED) is aborted
+    assert ctrl.takeoff_aborts == int(aborted)
+    if aborted:
+        assert any("did not leave the ground" in r for r in reasons)
+        assert not ctrl.tick(t).command.armed  # stays disarmed: arming again is the caller's
+
+
 def test_arming_needs_fresh_odometry() -> None:
     ctrl = make()
     assert "no fresh odometry" in ctrl.arm(True, 0.0).message

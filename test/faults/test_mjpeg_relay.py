@@ -134,13 +134,14 @@ def test_repeat_serves_the_last_good_frame_again(relay: tuple, upstream: MjpegSe
     assert relayed(r, upstream, good, viewer) is not None
     r.schedule.add(Fault("repeat", 1.0, 1.0))
     clock.observe(1.0)
-    assert relayed(r, upstream, corridor_like(5), viewer) == encode_jpeg(good, upstream.jpeg_quality)
+    again = relayed(r, upstream, corridor_like(5), viewer)
+    assert again == encode_jpeg(good, upstream.jpeg_quality)
     assert r.counters["repeat"] == 1
 
 
 def test_black_frames_are_black_and_of_the_stream_size(relay: tuple,
                                                        upstream: MjpegServer) -> None:
-    r, clock, viewer = relay
+    r, _, viewer = relay
     r.schedule.add(Fault("black", 0.0, 1.0))
     for seed in range(2):
         image = decode(relayed(r, upstream, corridor_like(seed), viewer))  # type: ignore[arg-type]

@@ -73,6 +73,15 @@ def send(client: Peer, link: UdpFaultLink, datagrams: list[bytes],
         time.sleep(pause_s)  # keep the order the kernel delivers in
 
 
+def wait_received(link: UdpFaultLink, count: int, timeout_s: float = 5.0) -> None:
+    """Until the link's thread has taken `count` datagrams (before the test moves its clock
+    or schedule on: the thread may lag behind the sender on a busy machine)."""
+    deadline = time.monotonic() + timeout_s
+    while link.counters["forward received"] < count:
+        assert time.monotonic() < deadline, f"the link took {link.counters} only"
+        time.sleep(0.005)
+
+
 def numbered(n: int) -> list[bytes]:
     return [i.to_bytes(4, "big") + bytes(12) for i in range(n)]
 
@@ -116,12 +125,14 @@ def test_a_blackout_drops_everything_in_its_window_only(target: Peer, client: Pe
     clock.observe(0.0)
     with start_link(target, Fault("blackout", 1.0, 0.5), clock=clock) as link:
         send(client, link, numbered(5))
+        wait_received(link, 5)
         clock.observe(1.2)
         send(client, link, numbered(5))
+        wait_received(link, 10)
         clock.observe(1.5)
         send(client, link, [b"after"])
         got = target.received(11)
-    assert got == numbered(5) + [b"after"]
+    assert got == [*numbered(5), b"after"]
     assert link.counters["forward blackout"] == 5
 
 
@@ -151,6 +162,18 @@ def test_corruption_flips_the_asked_number_of_bytes(target: Peer, client: Peer) 
         assert sum(a != b for a, b in zip(data, original, strict=True)) == 2
 
 
+def test_truncation_cuts_datagrams_short_with_its_probability(target: Peer,
+                                                             client: Peer) -> None:
+    original = bytes(range(16))
+    with start_link(target, Fault("truncate", -1.0, probability=0.5), seed=3) as link:
+        send(client, link, [original] * 60)
+        got = target.received(60)
+    cut = [d for d in got if d != original]
+    assert len(got) == 60 and len(cut) == link.counters["forward truncated"]
+    assert 15 <= len(cut) <= 45
+    assert all(len(d) < 16 and original.startswith(d) for d in cut)
+
+
 def test_duplication_sends_each_datagram_twice(target: Peer, client: Peer) -> None:
     with start_link(target, Fault("duplicate", -1.0)) as link:
         send(client, link, numbered(3))
@@ -164,6 +187,7 @@ def test_reordering_holds_a_datagram_behind_the_next_ones(target: Peer, client: 
     clock.observe(0.0)
     with start_link(target, Fault("reorder", 0.0, 0.5, hold=2), clock=clock) as link:
         send(client, link, numbered(1))  # held behind the next two
+        wait_received(link, 1)
         clock.observe(1.0)  # the reorder window is over: the rest pass at once
         send(client, link, numbered(4)[1:])
         got = target.received(4)
@@ -180,6 +204,7 @@ def test_a_held_datagram_is_flushed_when_traffic_stops(target: Peer, client: Pee
 def test_faults_may_be_added_while_the_link_runs(target: Peer, client: Peer) -> None:
     with start_link(target) as link:
         send(client, link, [b"a"])
+        wait_received(link, 1)
         link.schedule.add(Fault("blackout", -1.0))
         send(client, link, [b"b"])
         got = target.received(2)
@@ -211,7 +236,7 @@ def test_a_target_that_is_not_up_is_counted_not_fatal(client: Peer) -> None:
 
 
 def test_a_port_in_use_is_a_clear_error(target: Peer) -> None:
-    with pytest.raises(ProxyError, match="cannot bind 127.0.0.1:"):
+    with pytest.raises(ProxyError, match=r"cannot bind 127\.0\.0\.1:"):
         UdpFaultLink(LinkConfig("clash", target.port, listen_port=target.port))
 
 

@@ -77,3 +77,19 @@ def test_recovery_from_a_failsafe_in_the_corridor_resumes_it() -> None:
                    20.0: "disarmed"}, 40.0)
     assert ctl.calls == ["arm", "takeoff", "follow_corridor", "follow_corridor", "land"]
     assert seq.phase is MissionPhase.DONE and seq.failsafes == 1
+
+
+def test_an_aborted_takeoff_arms_and_takes_off_again() -> None:
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    # the controller gives the takeoff up at 2.5 s (the vehicle never left the floor)
+    run(seq, ctl, {2.5: "disarmed", 6.0: "hover", 14.0: "hover", 22.0: "disarmed"}, 40.0)
+    assert ctl.calls == ["arm", "takeoff", "arm", "takeoff", "follow_corridor", "land"]
+    assert seq.phase is MissionPhase.DONE and seq.takeoff_aborts == 1
+
+
+def test_takeoffs_that_never_leave_the_ground_fail_the_mission() -> None:
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    run(seq, ctl, {2.5: "disarmed", 5.5: "disarmed"}, 40.0)
+    assert ctl.calls == ["arm", "takeoff", "arm", "takeoff"]
+    assert seq.phase is MissionPhase.FAILED and seq.takeoff_aborts == 2
+    assert "did not leave the ground" in seq.reason

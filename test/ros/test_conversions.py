@@ -100,3 +100,15 @@ def test_command_round_trip_and_validation() -> None:
         conv.joy_to_command(Joy(axes=[0.0], buttons=[1]))
     with pytest.raises(conv.MessageConversionError, match="non-finite"):
         conv.joy_to_command(Joy(axes=[0.0, math.inf, 0.0, 0.5], buttons=[0]))
+
+
+def test_path_round_trip_and_rejects_empty_or_non_finite() -> None:
+    points = [(0.5, 0.0, 1.2), (3.0, -0.1, 1.25), (6.0, 0.05, 1.3)]
+    msg = conv.waypoints_to_path(points, 12.5)
+    assert msg.header.frame_id == "world" and conv.stamp_to_s(msg.header.stamp) == 12.5
+    assert all(p.pose.orientation.w == 1.0 for p in msg.poses)
+    assert conv.path_to_waypoints(msg) == points
+    with pytest.raises(conv.MessageConversionError, match="no poses"):
+        conv.path_to_waypoints(conv.waypoints_to_path([], 0.0))
+    with pytest.raises(conv.MessageConversionError, match="path pose 1"):
+        conv.path_to_waypoints(conv.waypoints_to_path([(0, 0, 1), (math.nan, 0, 1)], 0.0))

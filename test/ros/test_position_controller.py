@@ -50,9 +50,10 @@ class Harness:
                             np.eye(3) * 1e-4)
         self.odom.publish(estimate_to_odometry(est, "world", "base_link"))
 
-    def spin_with_odometry(self, predicate: Any, timeout_s: float = 5.0) -> bool:
+    def spin_with_odometry(self, predicate: Any, timeout_s: float = 5.0, z: float = 0.0
+                           ) -> bool:
         def step() -> bool:
-            self.publish_odometry()
+            self.publish_odometry(z)
             return predicate()
         return self.spin_until(step, timeout_s)
 
@@ -104,8 +105,19 @@ def test_stale_odometry_failsafe_through_ros(h: Harness) -> None:
     assert cmd.thrust == pytest.approx(h.ctrl.core.hover_thrust, abs=0.05)
     report = h.ctrl.diagnostics.report()
     assert report.level == 1 and "failsafe" in report.message
-    # odometry back: recovers into hover
-    assert h.spin_with_odometry(lambda: h.phases[-1] == "hover")
+    # odometry back (the vehicle in the air): recovers into hover
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "hover", z=0.5)
+
+
+def test_a_takeoff_that_stays_on_the_floor_is_aborted_and_counted(h: Harness) -> None:
+    h.call(SetBool, topics.SRV_ARM, SetBool.Request(data=True))
+    h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "takeoff")
+    # the odometry stays on the floor: arm_settle_s 1 s + takeoff_check_s 2 s, then disarmed
+    assert h.spin_with_odometry(lambda: h.phases[-1] == "disarmed", 6.0)
+    assert h.spin_until(lambda: not joy_to_command(h.commands[-1]).armed, 2.0)
+    assert h.ctrl.diagnostics.health.counters["takeoff aborts"] == 1
+    assert h.ctrl.core.takeoff_aborts == 1
 
 
 def test_bad_inputs_are_counted_not_fatal(h: Harness) -> None:

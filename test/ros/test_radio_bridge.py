@@ -117,15 +117,20 @@ def test_dsm2_frames_carry_the_commanded_channels(fmt: str, ros_context: Any, ex
     decoded = results[-1].spektrum_us
     for channel, us in expected.items():
         assert abs(decoded[channel] - us) <= 1.2  # one count is 0.583 / 1.166 us
-    # silence in flight: failsafe frames of a level, slow descent, still armed (after the
-    # slew limit has brought the sticks back: 10 frames)
-    n = rx.drain()
-    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 10, 5.0)
+    # silence in flight: failsafe frames of a level, slow descent, still armed, once the slew
+    # limit has brought the sticks there (a few frames; more when a loaded machine bunches
+    # the timer's frames together, each then moving the sticks less)
+    descent = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.9 * CMD.thrust, True)
+    target = {ch: px4_count(us, bits) for ch, us in sticks.command_to_us(descent).items()}
+
+    def settled() -> bool:
+        rx.drain()
+        last = independent_counts(rx.datagrams[-1], bits)
+        return bridge.failsafe and all(abs(last[ch] - v) <= 1.0 for ch, v in target.items())
+
+    assert spin_until(settled, 5.0), independent_counts(rx.datagrams[-1], bits)
     last = independent_counts(rx.datagrams[-1], bits)
     assert last[sticks.arm_channel] > px4_count(sticks.centre_us, bits)
-    descent = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.9 * CMD.thrust, True)
-    for channel, us in sticks.command_to_us(descent).items():
-        assert abs(last[channel] - px4_count(us, bits)) <= 1.0, channel
     assert bridge.diagnostics.report().values["failsafe frames count"] != "0"
 
 

@@ -58,6 +58,9 @@ AUDITED = {
     ("control/bench.py", "bench_latency"): "benchmark receiver bound to 127.0.0.1",
     ("sim/bench.py", "__init__"): "benchmark radio sender to loopback (tool)",
     ("sim/bench.py", "run"): "benchmark Vicon sink bound to 127.0.0.1",
+    ("faults/udp_proxy.py", "__init__"): "fault proxy link (test tool): both sockets bound to "
+                                         "127.0.0.1, the target socket connect()ed",
+    ("faults/mjpeg_relay.py", "_run"): "fault relay's client of the sim's video link (tool)",
 }
 SOCKET_CALLS = {"socket", "socketpair", "create_connection", "create_server",
                 "ThreadingHTTPServer", "HTTPServer", "mavlink_connection"}

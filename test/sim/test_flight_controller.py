@@ -49,8 +49,20 @@ def test_disarmed_until_armed_at_low_throttle() -> None:
     fc.receive(radio(0.02, thrust=0.5))  # stays armed when the throttle comes up
     assert collective_n(fc, fc.update(0.02, LEVEL, STILL)) == pytest.approx(
         0.5 * fc.platform.max_thrust_n, rel=1e-6)
-    fc.receive(radio(0.03, thrust=0.5, armed=False))  # disarm is immediate
-    assert fc.update(0.03, LEVEL, STILL) == [0.0] * 4 and not fc.armed
+    # in the air a disarm request must last disarm_debounce_s (one bad frame must not cut
+    # the motors); on the floor it is immediate
+    debounce = fc.config.disarm_debounce_s
+    fc.receive(radio(0.03, thrust=0.0, armed=False))
+    assert fc.update(0.03, LEVEL, STILL) != [0.0] * 4 and fc.armed
+    fc.receive(radio(0.03 + debounce - 0.005, thrust=0.0, armed=False))
+    assert fc.update(0.03 + debounce - 0.005, LEVEL, STILL) != [0.0] * 4 and fc.armed
+    fc.receive(radio(0.03 + debounce, thrust=0.0, armed=False))
+    assert fc.update(0.03 + debounce, LEVEL, STILL) == [0.0] * 4 and not fc.armed
+    fc.receive(radio(0.5, thrust=0.05))
+    fc.update(0.5, LEVEL, STILL)
+    assert fc.armed and fc.arm_count == 2
+    fc.receive(radio(0.51, thrust=0.0, armed=False))
+    assert fc.update(0.51, LEVEL, STILL, landed=True) == [0.0] * 4 and not fc.armed
 
 
 def test_no_arm_check_when_disabled() -> None:

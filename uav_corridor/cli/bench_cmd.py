@@ -24,6 +24,8 @@ BENCHES: dict[str, tuple[str, str]] = {
                "corridor vision per frame vs line detection alone (320x240, 640x480)"),
     "fuzz": ("uav_corridor.util.fuzz_bench",
              "every parser of outside data under N fuzz cases: counts, failures, slowest"),
+    "soak": ("uav_corridor.mission.soak",
+             "10 min (sim) of corridor passes: memory growth, queues, rates, bag complete"),
 }
 
 

@@ -25,6 +25,8 @@ COMMANDS: tuple[Command, ...] = (
     Command("run", "uav_corridor.cli.run_cmd", "run one node like `ros2 run` (--ros-args ...)"),
     Command("demo", "uav_corridor.cli.demo_cmd",
             "fly the closed-loop corridor mission in the simulator and write a flight report"),
+    Command("faults", "uav_corridor.cli.faults_cmd",
+            "fly fault scenarios (mocap, camera, radio, node kills) and check their outcomes"),
     Command("up", "uav_corridor.cli.up_cmd",
             "start a graph file's nodes, each its own process (like ros2 launch)"),
     Command("params", "uav_corridor.cli.params_cmd",

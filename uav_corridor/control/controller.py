@@ -106,6 +106,12 @@ class MissionConfig:
     arm_settle_s: float = param(0.5, "time at idle thrust after arming before a takeoff "
                                 "starts (flight controllers arm only at low throttle)",
                                 min=0.0, max=5.0, unit="s")
+    takeoff_check_s: float = param(2.0, "time into the climb by which the vehicle must have "
+                                   "left the ground, or the takeoff is aborted (disarmed)",
+                                   min=0.1, max=30.0, unit="s")
+    takeoff_min_climb_m: float = param(0.1, "climb that counts as having left the ground (at "
+                                       "most half the reference's climb by the check)",
+                                       min=0.01, unit="m")
 
 
 @dataclass(frozen=True)
@@ -194,7 +200,9 @@ class PositionController:
         self._armed_at_s = float("-inf")
         self._takeoff_at_s = float("-inf")
         self._touchdown_since_s: float | None = None
+        self._takeoff_from_z_m = 0.0
         self._yaw_hold = 0.0
+        self.takeoff_aborts = 0
 
     # --- inputs ------------------------------------------------------------------------------
     def update_state(self, state: State) -> None:
@@ -254,6 +262,7 @@ class PositionController:
         target = (p[0], p[1], m.ground_z_m + m.takeoff_height_m)
         self.law.reset()
         self._takeoff_at_s = max(now_s, self._armed_at_s + m.arm_settle_s)
+        self._takeoff_from_z_m = p[2]
         self.reference = path(p, [target], self._yaw_hold, self._takeoff_at_s,
                               m.climb_speed_m_s, m.max_accel_m_s2, kind="takeoff")
         self._enter(Phase.TAKEOFF)
@@ -389,6 +398,12 @@ class PositionController:
             self._interrupted = None  # do not resume what produced a non-finite command
             self.law.reset()  # whatever went non-finite must not come back
             return self._failsafe_tick(now_s, fresh=False, reason="non-finite command")
+        if self._takeoff_failed(now_s):
+            self.takeoff_aborts += 1
+            self._enter(Phase.DISARMED)
+            return self._result(AttitudeThrustCommand.disarmed(self.state.stamp_s), None,
+                                "takeoff aborted: the vehicle did not leave the ground "
+                                "(not armed by its flight controller?)")
         self.law.update_integrators(err, self.law.last_vel_err, dt, out.saturation
                                     if dt > 0 else NO_SATURATION)
         self._advance(now_s, sp)
@@ -413,6 +428,20 @@ class PositionController:
                 self.reference.finished(now_s):
             self.reference = hold(self.reference.goal_m, sp.yaw_rad, now_s)
             self._enter(Phase.HOVER)
+
+    def _takeoff_failed(self, now_s: float) -> bool:
+        """A vehicle still on the ground `takeoff_check_s` into the climb was never armed by
+        its flight controller (a lost ARM, a receiver failsafe on the ground): flying the
+        rest of the mission on the reference's time would be a mission on the floor."""
+        m = self.config.mission
+        if self.phase is not Phase.TAKEOFF or self.reference is None or \
+                now_s < self._takeoff_at_s + m.takeoff_check_s:
+            return False
+        assert self.state is not None
+        reference_climb = self.reference.sample(self._takeoff_at_s + m.takeoff_check_s) \
+            .position_m[2] - self._takeoff_from_z_m
+        need = min(m.takeoff_min_climb_m, 0.5 * reference_climb)
+        return self.state.position_m[2] - self._takeoff_from_z_m < need
 
     def _start_failsafe(self, now_s: float) -> None:
         self._interrupted = (self.phase, self.reference) \

@@ -8,6 +8,7 @@ record, never from how long things took.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -55,6 +56,8 @@ class FlightEvidence:
     controller_phases: tuple[tuple[float, str], ...]
     mission_phases: tuple[tuple[float, str], ...]  # full text, e.g. "failed: <reason>"
     diagnostics: dict[str, tuple[DiagnosticSample, ...]]
+    image_stamps: np.ndarray  # /camera/image_raw header stamps
+    segment_stamps: np.ndarray  # /vision/segments: one per frame the vision processed
 
     @property
     def final_mission_phase(self) -> str:
@@ -104,8 +107,8 @@ class FlightEvidence:
     def phase_spans(self, phase: str) -> list[tuple[float, float]]:
         """Controller phase spans [(start, end)] of one phase name."""
         spans = []
-        changes = list(self.controller_phases) + [(self.end_s, "")]
-        for (t, name), (t_next, _) in zip(changes, changes[1:], strict=False):
+        changes = [*self.controller_phases, (self.end_s, "")]
+        for (t, name), (t_next, _) in itertools.pairwise(changes):
             if name == phase:
                 spans.append((t, t_next))
         return spans
@@ -133,9 +136,14 @@ def read_evidence(bag: Path, corridor: CorridorGeometry) -> FlightEvidence:
     controller: list[tuple[float, str]] = []
     mission: list[tuple[float, str]] = []
     diagnostics: dict[str, list[DiagnosticSample]] = {}
-    wanted = (f"/{topics.CONTROLLER_PHASE}", f"/{topics.MISSION_PHASE}", topics.DIAGNOSTICS)
+    stamps: dict[str, list[float]] = {f"/{topics.CAMERA_IMAGE}": [],
+                                      f"/{topics.SEGMENTS}": []}
+    wanted = (f"/{topics.CONTROLLER_PHASE}", f"/{topics.MISSION_PHASE}", topics.DIAGNOSTICS,
+              *stamps)
     for topic, msg, time_ns in read_messages(bag, wanted):
-        if topic == topics.DIAGNOSTICS:
+        if topic in stamps:
+            stamps[topic].append(_header_s(msg, time_ns))
+        elif topic == topics.DIAGNOSTICS:
             t = _header_s(msg, time_ns)
             for status in msg.status:
                 diagnostics.setdefault(status.name, []).append(DiagnosticSample(
@@ -148,7 +156,8 @@ def read_evidence(bag: Path, corridor: CorridorGeometry) -> FlightEvidence:
             mission.append((time_ns * 1e-9, msg.data))
     return FlightEvidence(
         flight.log, metrics, flight.truth_orientation, tuple(controller), tuple(mission),
-        {name: tuple(sorted(s, key=lambda x: x.t_s)) for name, s in diagnostics.items()})
+        {name: tuple(sorted(s, key=lambda x: x.t_s)) for name, s in diagnostics.items()},
+        np.sort(stamps[f"/{topics.CAMERA_IMAGE}"]), np.sort(stamps[f"/{topics.SEGMENTS}"]))
 
 
 def find_bag(out_dir: Path) -> Path | None:

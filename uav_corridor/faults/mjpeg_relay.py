@@ -22,8 +22,8 @@ import contextlib
 import socket
 import threading
 from collections.abc import Iterator
-from typing import BinaryIO
 from types import TracebackType
+from typing import BinaryIO
 from urllib.parse import urlsplit
 
 import cv2

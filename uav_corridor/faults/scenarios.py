@@ -5,19 +5,24 @@ Each scenario is one closed-loop flight (fast mode, short corridor): a script of
 expects in words (the checks are in `faults.outcomes`, the measured figures in
 docs/reliability.md "Faults in flight").
 
-- `ride_through`: faults the graph must fly through, the mission completing within the
-  acceptance figures: 20 % random loss on the Vicon and radio links for the whole flight, a
-  0.3 s Vicon blackout in the first hover, vanishing_point_node killed (SIGKILL) in the
-  first hover and restarted (`restart: on-failure`), a 2 s camera freeze, 2 s of black
-  frames and 2 s of a corridor-less view in the corridor, and a 0.5 s burst of corrupted
-  radio frames in the last hover.
-- `mocap_lost`: a 3 s Vicon blackout in the first hover: the controller's stale-odometry
-  failsafe (level hold, then an open-loop descent); no wall contact; the vehicle ends
-  disarmed on the floor.
-- `radio_lost`: the radio link cut for 6 s in the first hover: the vehicle's receiver
-  failsafe (level descent, disarm on touchdown); no wall contact; the vehicle stays
-  disarmed when the link returns (the ground station still asks for climb thrust, and the
-  flight controller arms only at low throttle).
+- `ride_through` (DSM2): faults the graph must fly through, the mission completing within
+  the acceptance figures: 20 % random loss on the Vicon and radio links for the whole
+  flight, a 0.3 s Vicon blackout in the first hover, vanishing_point_node killed (SIGKILL)
+  in the first hover and restarted (`restart: on-failure`), a 2 s camera freeze, 2 s of
+  black frames and 2 s of a corridor-less view in the corridor.
+- `mocap_lost` (DSM2): a 3 s Vicon blackout in the first hover: the controller's
+  stale-odometry failsafe (level hold, then an open-loop descent) until odometry returns in
+  the air and the mission carries on; in the corridor mocap_bridge killed and restarted
+  (`restart: on-failure`): the controller rides the restart out (or fails safe and flies
+  on); later the Vicon lost for good: the same failsafe down to the floor, disarmed after
+  failsafe.disarm_after_s; no wall contact.
+- `radio_lost` (DSM2): a burst of damaged (cut-short) frames (counted, no effect), then the
+  link cut for 6 s: the vehicle's receiver failsafe (level descent, disarm on touchdown);
+  no wall contact; the vehicle stays disarmed when the link returns.
+
+Frames with flipped bytes are characterised by unit tests instead
+(test/faults/test_radio_corruption.py): MAVLink's CRC rejects every one; a DSM2 frame has
+no checksum, and about three quarters of them decode (docs/reliability.md, finding R3).
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from dataclasses import dataclass
 from uav_corridor.faults.script import Step
 
 #: how a flight ends: "mission" (the mission node reports done or failed) or "landed" (the
-#: vehicle rests disarmed on the floor, `settle_s` after the last scripted fault ended)
+#: vehicle rests disarmed on the floor, `settle_s` after the last scripted fault ended, or
+#: `settle_s` after the mission ended)
 ENDS = ("mission", "landed")
 
 
@@ -56,48 +62,61 @@ class Scenario:
 
 RIDE_THROUGH = Scenario(
     "ride_through",
-    "20 % loss on Vicon and radio all flight; Vicon blackout 0.3 s; vision node killed and "
-    "restarted; camera freeze, black frames, corridor-less view 2 s each in the corridor; "
-    "corrupted radio burst",
+    "20 % loss on the Vicon and DSM2 links all flight; Vicon blackout 0.3 s; vision node "
+    "killed and restarted; camera freeze, black frames, corridor-less view 2 s each in the "
+    "corridor",
     "the mission completes within the acceptance figures and without contact; the 0.3 s "
     "blackout costs at most a level-hold failsafe shorter than failsafe.hold_s after which "
     "the interrupted phase carries on; vision reports nothing during each camera fault "
     "(the controller flies on mocap alone) and resumes after it; the killed node is "
-    "restarted, nothing else exits, and its offsets come back; corrupted radio frames are "
-    "counted by the sim's receiver, and neither the receiver failsafe nor a disarm follows",
+    "restarted, nothing else exits, and its offsets come back",
     (
         Step("vicon", "loss", probability=0.2, direction="forward"),
-        Step("radio", "loss", probability=0.2, direction="both"),
+        Step("radio", "loss", probability=0.2, direction="forward"),
         Step("node:vanishing_point_node", "kill", phase="hover_start", after_s=0.3),
         Step("vicon", "blackout", phase="hover_start", after_s=1.2, duration_s=0.3),
         Step("camera", "freeze", phase="corridor", after_s=3.0, duration_s=2.0),
         Step("camera", "black", phase="corridor", after_s=7.0, duration_s=2.0),
         Step("camera", "blank", phase="corridor", after_s=11.0, duration_s=2.0),
-        Step("radio", "corrupt", phase="hover_end", after_s=0.5, duration_s=0.5,
-             direction="forward"),
     ),
     restart=(("vanishing_point_node", "on-failure"),),
-    radio="mavlink",
 )
 
 MOCAP_LOST = Scenario(
     "mocap_lost",
-    "Vicon blackout of 3 s in the first hover",
-    "the controller's failsafe: odometry stale after failsafe.odometry_timeout_s, level "
-    "attitude at the learnt hover thrust for failsafe.hold_s, then a level open-loop "
-    "descent; no wall or ceiling contact; the vehicle ends disarmed on the floor",
-    (Step("vicon", "blackout", phase="hover_start", after_s=1.0, duration_s=3.0),),
+    "Vicon blackout of 3 s in the first hover; mocap_bridge killed and restarted in the "
+    "corridor; later the Vicon lost for good in the corridor",
+    "each time the controller's failsafe: odometry stale after failsafe.odometry_timeout_s, "
+    "level attitude at the learnt hover thrust for failsafe.hold_s, then a level open-loop "
+    "descent at failsafe.descent_thrust_ratio; after the 3 s blackout odometry returns "
+    "while the vehicle is still in the air (failsafe.recover: it hovers where it is) and "
+    "the mission carries on into the corridor; mocap_bridge killed (restart: on-failure): "
+    "the same failsafe while it restarts, then flight resumes (hover there, the mission "
+    "follows the corridor again); lost for good, the vehicle descends to the "
+    "corridor floor and is disarmed failsafe.disarm_after_s after the failsafe began; no "
+    "wall or ceiling contact; the mission fails (disarmed after a failsafe)",
+    (Step("vicon", "blackout", phase="hover_start", after_s=1.0, duration_s=3.0),
+     Step("node:mocap_bridge", "kill", phase="corridor", after_s=3.0),
+     Step("vicon", "blackout", phase="corridor", after_s=14.0)),
+    restart=(("mocap_bridge", "on-failure"),),
     end="landed",
 )
 
 RADIO_LOST = Scenario(
     "radio_lost",
-    "radio link cut (both ways) for 6 s in the first hover",
-    "the vehicle's receiver failsafe after fc.failsafe_timeout_s: level descent at "
-    "fc.failsafe_descent_hover_ratio x hover thrust, disarmed on touchdown; no wall or "
-    "ceiling contact; when the link returns the vehicle stays disarmed",
-    (Step("radio", "blackout", phase="hover_start", after_s=1.0, duration_s=6.0),),
+    "DSM2: a 1 s burst of damaged frames (cut short, as bytes lost on a serial line), then "
+    "the radio link cut for 6 s, in the first hover",
+    "damaged frames are counted by the sim's receiver (truncated) and change nothing: no "
+    "receiver failsafe, no disarm, no jolt; with the link cut, the vehicle's receiver "
+    "failsafe after fc.failsafe_timeout_s: level descent at fc.failsafe_descent_hover_ratio "
+    "x hover thrust, disarmed on touchdown; no wall or ceiling contact; when the link "
+    "returns the vehicle stays disarmed (the ground station still asks for climb thrust and "
+    "the flight controller arms only at low throttle)",
+    (Step("radio", "truncate", phase="hover_start", after_s=0.5, duration_s=1.0,
+          probability=0.5, direction="forward"),
+     Step("radio", "blackout", phase="hover_start", after_s=3.0, duration_s=6.0)),
     end="landed",
+    hover_s=8.0,
 )
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (RIDE_THROUGH, MOCAP_LOST, RADIO_LOST)}

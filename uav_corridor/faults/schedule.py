@@ -3,8 +3,10 @@
 A `Fault` is active on its link's clock from `start_s` for `duration_s` (inf: to the end).
 Datagram faults (the UDP proxy): `blackout` (every datagram dropped), `loss` (each dropped
 with `probability`), `corrupt` (`flips` random bytes of each XOR-ed with a random non-zero
-byte, with `probability`), `duplicate` (each sent twice, with `probability`), `reorder` (each
-held back behind the next `hold` datagrams, with `probability`). Frame faults (the MJPEG
+byte, with `probability`), `truncate` (each cut short to a random length, with `probability`: a
+frame that lost bytes on a serial line), `duplicate` (each sent twice, with
+`probability`), `reorder` (each held back behind the next `hold` datagrams, with
+`probability`). Frame faults (the MJPEG
 relay): `freeze` (no frame at all: the stream stalls), `repeat` (the last good frame again:
 a hung sensor behind a live encoder), `black` (black frames), `blank` (a corridor-less view:
 a featureless wall, the frame's mean colour plus sensor noise).
@@ -22,7 +24,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-DATAGRAM_FAULTS = ("blackout", "loss", "corrupt", "duplicate", "reorder")
+DATAGRAM_FAULTS = ("blackout", "loss", "corrupt", "truncate", "duplicate", "reorder")
 FRAME_FAULTS = ("freeze", "repeat", "black", "blank")
 #: forward = client -> target (ground station -> vehicle on the radio link, sim -> ground
 #: station on the Vicon link); reply = the way back (MAVLink telemetry)

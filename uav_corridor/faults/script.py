@@ -152,8 +152,11 @@ def load_script(text: str) -> tuple[Step, ...]:
     """Parse a YAML fault script."""
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise FaultScriptError(f"fault script is not valid YAML: {exc}") from None
+    except yaml.YAMLError as exc:  # one line: where and what, as a CLI prints it
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise FaultScriptError(f"fault script is not valid YAML{where}: {problem}") from None
     except RecursionError:
         raise FaultScriptError("fault script is nested too deeply") from None
     return parse_script(data)

@@ -10,9 +10,9 @@ receivers' sender allow-lists (127.0.0.1) still hold.
 
 Faults are decided per datagram with one seeded `random.Random` per link and direction: the
 same seed and the same datagram sequence give the same drops and flips. Counters (per
-direction, e.g. `forward lost`): received, forwarded, blackout, lost, corrupted, duplicated,
-reordered, send_errors. No installed library proxies UDP with faults; this is small enough
-to write here (selectors + sockets).
+direction, e.g. `forward lost`): received, forwarded, blackout, lost, corrupted,
+truncated, duplicated, reordered, send_errors. No installed library proxies UDP with
+faults; this is small enough to write here (selectors + sockets).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from uav_corridor.faults.schedule import Clock, Fault, FaultSchedule, WallClock
 from uav_corridor.protocols import vicon
 from uav_corridor.util.net import LOOPBACK
 
-COUNTERS = ("received", "forwarded", "blackout", "lost", "corrupted", "duplicated",
-            "reordered", "send_errors")
+COUNTERS = ("received", "forwarded", "blackout", "lost", "corrupted", "truncated",
+            "duplicated", "reordered", "send_errors")
 RECV_BYTES = 65535
 #: a datagram held back for reordering is sent at the latest this long after it came
 MAX_HOLD_S = 0.1
@@ -104,8 +104,7 @@ class _Direction:
             if kind == "blackout":
                 self.count("blackout")
                 return [], False
-            if kind in ("loss", "corrupt", "duplicate", "reorder") and \
-                    self.rng.random() >= fault.probability:
+            if self.rng.random() >= fault.probability:
                 continue
             if kind == "loss":
                 self.count("lost")
@@ -113,6 +112,9 @@ class _Direction:
             if kind == "corrupt":
                 data = flip_bytes(data, fault.flips, self.rng)
                 self.count("corrupted")
+            elif kind == "truncate" and data:
+                data = data[:self.rng.randrange(len(data))]
+                self.count("truncated")
             elif kind == "duplicate":
                 copies = 2
                 self.count("duplicated")

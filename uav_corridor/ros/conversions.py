@@ -8,6 +8,7 @@ nodes count and log instead of crashing.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -277,6 +278,22 @@ def path_to_waypoints(msg: Path) -> list[tuple[float, float, float]]:
     if not points:
         raise MessageConversionError("path has no poses")
     return points
+
+
+def waypoints_to_path(waypoints: Sequence[tuple[float, float, float]], stamp_s: float,
+                      frame_id: str = "world") -> Path:
+    """World waypoints -> nav_msgs/Path (identity orientations), the inverse of
+    `path_to_waypoints`."""
+    msg = Path()
+    msg.header.stamp = s_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    for point in waypoints:
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, point)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
 
 
 def odometry_to_state_tuple(msg: Odometry) -> tuple[float, tuple[float, float, float],

@@ -1,16 +1,18 @@
 """mission_node: flies the corridor mission through the position controller's services.
 
 Watches `controller/phase` and `state/odometry`, calls `controller/arm`, `takeoff`,
-`follow_corridor` and `land` when the MissionSequencer says so, and publishes the mission's
-own phase on `mission/phase` (latched), which the demo and the flight report use.
+`follow_corridor` and `land` when the MissionSequencer says so (and, for repeated passes,
+publishes the way back on `controller/path`), and publishes the mission's own phase on
+`mission/phase` (latched), which the demo and the flight report use.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.client import Client
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -18,7 +20,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from uav_corridor.mission.sequencer import MissionPhase, MissionPlan, MissionSequencer, Request
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import stamp_to_s
+from uav_corridor.ros.conversions import stamp_to_s, waypoints_to_path
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
@@ -43,8 +45,10 @@ class MissionNode(Node):
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
         self._controller_phase = ""
         self._odometry_s: float | None = None
+        self._position: tuple[float, float, float] | None = None
         self._published = ""
         self._phase_pub = self.create_publisher(String, topics.MISSION_PHASE, qos.LATCHED)
+        self._path_pub = self.create_publisher(Path, topics.PATH, qos.STATE)
         self.create_subscription(String, topics.CONTROLLER_PHASE, self._on_phase, qos.LATCHED)
         self.create_subscription(Odometry, topics.ODOMETRY, self._on_odometry, qos.STATE)
         self._service_clients: dict[str, Client] = {
@@ -64,17 +68,25 @@ class MissionNode(Node):
 
     def _on_odometry(self, msg: Odometry) -> None:
         self._odometry_s = stamp_to_s(msg.header.stamp)
+        p = msg.pose.pose.position
+        position = (p.x, p.y, p.z)
+        self._position = position if all(math.isfinite(v) for v in position) else None
 
     def _tick(self) -> None:
         now = self._now_s()
         fresh = self._odometry_s is not None and \
             now - self._odometry_s <= self.config.odometry_timeout_s
-        request = self.core.update(now, self._controller_phase, fresh)
+        request = self.core.update(now, self._controller_phase, fresh,
+                                   self._position if fresh else None)
         if request is not None:
             self._call(request)
         self._publish_phase()
 
     def _call(self, request: Request) -> None:
+        if request.service == "return":  # a path, not a service: the controller's phase says
+            self._publish_path(request.waypoints)  # whether it is flown
+            self.core.on_reply(request, True, "path published", self._now_s())
+            return
         client = self._service_clients[request.service]
         if not client.service_is_ready():
             self.core.on_reply(request, False, "service not available", self._now_s())
@@ -97,6 +109,10 @@ class MissionNode(Node):
         self.core.on_reply(request, success, message, self._now_s())
         self._publish_phase()
 
+    def _publish_path(self, waypoints: tuple[tuple[float, float, float], ...]) -> None:
+        self.get_logger().info(f"mission: flying back through {len(waypoints)} waypoints")
+        self._path_pub.publish(waypoints_to_path(waypoints, self._now_s()))
+
     def _publish_phase(self) -> None:
         phase = self.core.phase
         text = phase.value if phase is not MissionPhase.FAILED else \
@@ -109,7 +125,9 @@ class MissionNode(Node):
     def _status(self, _now_s: float) -> tuple[Level, str, dict[str, str]]:
         level = Level.ERROR if self.core.phase is MissionPhase.FAILED else Level.OK
         return level, self._published, {"controller phase": self._controller_phase,
-                                        "failsafes": str(self.core.failsafes)}
+                                        "failsafes": str(self.core.failsafes),
+                                        "takeoff aborts": str(self.core.takeoff_aborts),
+                                        "passes": str(self.core.passes + 1)}
 
 
 CONFIG = MissionNodeConfig

@@ -183,6 +183,9 @@ class PositionControllerNode(Node):
         if result.phase is Phase.FAILSAFE:
             health.count("failsafe ticks")
             self.get_logger().warn(result.reason, throttle_duration_sec=2.0)
+        elif result.reason.startswith("takeoff aborted"):
+            health.count("takeoff aborts")
+            self.get_logger().error(result.reason)
         self.last_reason = result.reason
         self._publish_phase()
 

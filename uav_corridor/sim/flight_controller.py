@@ -8,7 +8,9 @@ moments; the geometry-derived mixer -> rotor thrusts -> rotor speed commands
 w_i = sqrt(f_i / k_f), clamped between the armed idle speed and the maximum.
 
 Arming: armed when the radio requests it while the thrust setpoint is at most
-`arm_max_thrust` (no arming at high throttle); disarmed as soon as the request goes away.
+`arm_max_thrust` (no arming at high throttle); disarmed when the request has been away for
+`disarm_debounce_s` of valid frames (at once on the floor): a DSM frame has no checksum, and
+one damaged frame with the arm switch low must not cut the motors in the air.
 Failsafe: no valid frame for `failsafe_timeout_s` -> "descend" (level, a fraction of the
 hover thrust, disarm on landing or after `failsafe_disarm_after_s`) or "idle" (disarm at
 once), as a receiver's failsafe preset would do. Valid frames again end the failsafe; arming
@@ -49,6 +51,9 @@ class FlightControllerConfig:
         unit="s")
     arm_max_thrust: float = param(0.1, "arming is accepted only at or below this thrust "
                                   "setpoint (1 = no check)", min=0.0, max=1.0)
+    disarm_debounce_s: float = param(0.1, "in the air, the arm request must stay off this long "
+                                     "before disarming (a switch debounce)", min=0.0, max=2.0,
+                                     unit="s")
     idle_speed_ratio: float = param(0.1, "rotor speed while armed at zero thrust, fraction "
                                     "of the maximum rotor speed", min=0.0, max=0.5)
     integrator_min_hover_ratio: float = param(
@@ -101,6 +106,7 @@ class FlightController:
         self.failsafe = False
         self._last: RadioCommand | None = None
         self._failsafe_since_s = 0.0
+        self._disarm_request_since_s: float | None = None
         self._integral = [0.0, 0.0, 0.0]
         self._prev_rates: Vec3 | None = None
 
@@ -121,11 +127,17 @@ class FlightController:
         if last is not None and t_s - last.command.stamp_s <= self.config.failsafe_timeout_s:
             self.failsafe = False
             cmd = last.command
-            if not cmd.armed:
-                self._disarm()
-            elif not self.armed and cmd.thrust <= self.config.arm_max_thrust:
-                self.armed = True
-                self.arm_count += 1
+            if cmd.armed:
+                self._disarm_request_since_s = None
+                if not self.armed and cmd.thrust <= self.config.arm_max_thrust:
+                    self.armed = True
+                    self.arm_count += 1
+            elif self.armed:
+                since = self._disarm_request_since_s
+                if since is None:
+                    since = self._disarm_request_since_s = t_s
+                if landed or t_s - since >= self.config.disarm_debounce_s:
+                    self._disarm()
             if not self.armed:
                 return None
             return cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rate_rad_s, cmd.thrust, last.yaw_rad
@@ -143,6 +155,7 @@ class FlightController:
 
     def _disarm(self) -> None:
         self.armed = False
+        self._disarm_request_since_s = None
         self._integral = [0.0, 0.0, 0.0]
         self._prev_rates = None
 
