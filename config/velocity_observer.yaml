@@ -5,7 +5,7 @@ velocity_observer:
     # estimator: kalman (filterpy) or observer (Luenberger) (one of: kalman, observer)
     method: kalman
     # predict through gaps up to this; longer: re-initialise [s] (range 0.001 .. 10.0)
-    max_gap_s: 0.25
+    max_gap_s: 0.5
     # a stamp this much older than the last one means time restarted (reset); less is dropped as out of order [s] (range 0.0 .. 1000000.0)
     backwards_reset_s: 0.1
     # poses further than this from the prediction are rejected [m] (range 0.001 .. 100.0)
@@ -88,3 +88,7 @@ velocity_observer:
     publish_velocity_fd: false
     # no pose for this long: /diagnostics reports stale [s] (range 0.001 .. 60.0)
     stale_timeout_s: 0.1
+    # no pose for this long: publish predictions (until max_gap_s after the last one); 0 = never [s] (range 0.0 .. 10.0)
+    predict_after_s: 0.03
+    # rate of the predictions in a drop-out [Hz] (range 1.0 .. 1000.0)
+    predict_rate_hz: 100.0

@@ -40,6 +40,11 @@ nodes:
         stamp_mode: frame_number
   - node: velocity_observer
     params_files: [velocity_observer.yaml]
+    parameters:
+      # no drop-out predictions in lockstep: commands computed from a prediction carry its
+      # stamp, so the sim would run on while a stalled mocap chain delivers old poses (whose
+      # odometry the controller then finds stale); the lockstep waits for the chain instead
+      predict_after_s: 0.0
   - node: position_controller
     params_files: [position_controller.yaml]
     parameters:

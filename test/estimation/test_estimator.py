@@ -75,14 +75,29 @@ def test_time_going_back_far_resets(method: str) -> None:
 @pytest.mark.parametrize("method", ["kalman", "observer"])
 def test_short_gaps_are_predicted_through_long_ones_reinitialise(method: str) -> None:
     est = fed(method)
-    short = est.add_pose(pose(1.2))  # 0.21 s < max_gap_s 0.25
+    short = est.add_pose(pose(1.4))  # 0.41 s < max_gap_s 0.5
     assert short.event is Event.UPDATED
     assert short.estimate is not None
     np.testing.assert_allclose(short.estimate.velocity_m_s, VELOCITY, atol=0.02)
-    long = est.add_pose(pose(1.6))
+    long = est.add_pose(pose(1.95))
     assert long.event is Event.REINITIALISED_GAP
     assert long.estimate is not None
     np.testing.assert_array_equal(long.estimate.velocity_m_s, 0.0)
+
+
+@pytest.mark.parametrize("method", ["kalman", "observer"])
+def test_predictions_extrapolate_without_changing_the_filter(method: str) -> None:
+    est = fed(method)
+    last = est.estimate()
+    ahead = est.predicted(last.stamp_s + 0.3)
+    assert ahead is not None and ahead.stamp_s == pytest.approx(last.stamp_s + 0.3)
+    np.testing.assert_allclose(ahead.position_m, last.position_m + 0.3 * VELOCITY, atol=0.01)
+    np.testing.assert_allclose(est.estimate().position_m, last.position_m)  # untouched
+    assert est.estimate().stamp_s == last.stamp_s
+    assert est.predicted(last.stamp_s) is None  # not after the estimate
+    assert est.predicted(last.stamp_s + 0.51) is None  # beyond max_gap_s
+    assert est.add_pose(pose(last.stamp_s + 0.01)).event is Event.UPDATED  # as if no peek
+    assert VelocityEstimator().predicted(1.0) is None  # before the first pose
 
 
 @pytest.mark.parametrize("bad", [

@@ -65,7 +65,7 @@ def test_the_thresholds_are_the_ones_the_nodes_run_with(tmp_path: Path) -> None:
     th = failsafe_thresholds(spec)
     assert th["odometry_timeout_s"] == 0.1 and th["hold_s"] == 1.0
     assert th["disarm_after_s"] == 8.0 and th["fc_failsafe_timeout_s"] == 0.2
-    assert th["observer_max_gap_s"] == 0.25 and th["radio_command_timeout_s"] == 0.1
+    assert th["observer_max_gap_s"] == 0.5 and th["radio_command_timeout_s"] == 0.1
 
 
 def test_the_watch_state_follows_arming_and_the_mission() -> None:

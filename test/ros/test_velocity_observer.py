@@ -101,7 +101,10 @@ def reference(duration_s: float, seed: int = 5) -> tuple[list[PoseMeasurement], 
 @pytest.fixture
 def harness(ros_context: Any, executor: Any, spin_until: Callable[..., bool]
             ) -> Callable[..., Harness]:
-    return lambda **overrides: Harness(ros_context, executor, spin_until, **overrides)
+    """The observer; without drop-out predictions unless asked (these tests feed poses
+    stamped on their own clock, at their own pace)."""
+    return lambda **overrides: Harness(ros_context, executor, spin_until,
+                                       **({"predict_after_s": 0.0} | overrides))
 
 
 @pytest.mark.parametrize("method", ["kalman", "observer"])
@@ -192,6 +195,47 @@ def test_vision_offsets_keep_the_estimate_going_when_mocap_is_lost(
     np.testing.assert_allclose(last.position_m[1:], [0.3, 1.25 + 0.2 * 1.25], atol=0.03)
 
 
+def test_a_short_dropout_is_predicted_through_a_long_one_is_not(
+        harness: Callable[..., Harness]) -> None:
+    h = harness(use_sim_time=True, predict_after_s=0.03, max_gap_s=0.5)
+    velocity = np.array([0.4, -0.2, 0.1])
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+
+    def pose(t: float) -> PoseMeasurement:
+        return PoseMeasurement(t, np.array([1.0, 0.0, 1.0]) + velocity * (t - T0), level)
+
+    for i in range(101):  # 1 s of poses at 100 Hz, on sim time
+        h.set_time(T0 + 0.01 * i)
+        h.feed_pose(pose(T0 + 0.01 * i), "initialised" if i == 0 else "updated")
+    assert h.spin_until(lambda: len(h.odometry) == 101)
+    assert h.counter("predicted") == 0  # none while poses come
+    last = T0 + 1.0
+    for k in range(1, 9):  # 0.4 s of silence: predictions stamped last + silence
+        h.set_time(last + 0.05 * k)
+        assert h.spin_until(lambda k=k: stamp_to_s(h.odometry[-1].header.stamp)
+                            == pytest.approx(last + 0.05 * k, abs=0.011), 5.0), k
+    predicted = odometry_to_estimate(h.odometry[-1])
+    np.testing.assert_allclose(predicted.position_m, pose(predicted.stamp_s).position_m,
+                               atol=0.01)
+    np.testing.assert_allclose(predicted.velocity_m_s, velocity, atol=0.02)
+    # the pose after a 0.45 s gap updates the estimate (no restart)
+    h.set_time(last + 0.45)
+    h.feed_pose(pose(last + 0.45), "updated")
+    assert h.counter("reinitialised_gap") == 0
+    # then silence beyond max_gap_s: predictions stop at 0.5 s, the next pose restarts
+    last += 0.45
+    h.set_time(last + 0.45)
+    assert h.spin_until(lambda: stamp_to_s(h.odometry[-1].header.stamp) > last + 0.4, 5.0)
+    h.set_time(last + 0.8)
+    h.set_time(last + 1.0)
+    count = len(h.odometry)
+    h.set_time(last + 1.2)
+    assert h.spin_until(lambda: False, 0.3) is False and len(h.odometry) == count
+    assert stamp_to_s(h.odometry[-1].header.stamp) <= last + 0.5 + 1e-9
+    h.set_time(last + 1.3)
+    h.feed_pose(pose(last + 1.3), "reinitialised_gap")
+
+
 def test_node_process_refuses_a_bad_parameter_with_one_line(node_process: Callable[..., Any]
                                                             ) -> None:
     proc = node_process("velocity_observer", "-p", "observer.poles_rad_s:=[-5.0, 3.0]")
@@ -232,7 +276,8 @@ def test_real_flight_replayed_through_bridge_and_observer(
         "mocap_bridge", port=udp_port))
     observer = VelocityObserver(context=ros_context, parameter_overrides=node_parameters(
         "velocity_observer", body__translation_m=list(translation),
-        body__rotation_xyzw=list(rotation)))
+        body__rotation_xyzw=list(rotation),
+        predict_after_s=0.0))  # the filter's own estimates: no extrapolation when it stutters
     probe = rclpy.create_node("probe", context=ros_context)
     odometry: list[Odometry] = []
     probe.create_subscription(Odometry, topics.ODOMETRY, odometry.append, qos.STATE)

@@ -14,6 +14,7 @@ All positions are those of base_link: the tracked object's pose is moved to it b
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -83,7 +84,7 @@ class BodyOffsetConfig:
 class EstimatorConfig:
     method: str = param("kalman", "estimator: kalman (filterpy) or observer (Luenberger)",
                         choices=("kalman", "observer"))
-    max_gap_s: float = param(0.25, "predict through gaps up to this; longer: re-initialise",
+    max_gap_s: float = param(0.5, "predict through gaps up to this; longer: re-initialise",
                              min=0.001, max=10.0, unit="s")
     backwards_reset_s: float = param(
         0.1, "a stamp this much older than the last one means time restarted (reset); "
@@ -162,6 +163,26 @@ class VelocityEstimator:
             accel = self._last_input + (0.0 if accel is None else accel)
         return StateEstimate(self._t_s, b.position(), b.velocity(), self._orientation.copy(),
                              b.position_cov(), b.velocity_cov(), accel)
+
+    @property
+    def stamp_s(self) -> float | None:
+        """Stamp of the current estimate (None before the first pose)."""
+        return self._t_s
+
+    def predicted(self, stamp_s: float) -> StateEstimate | None:
+        """The estimate predicted forward to `stamp_s` (with the command input when on),
+        without changing the filter: for riding through a short drop-out of the poses.
+        None before the first pose, for a stamp not after the estimate's, or more than
+        `max_gap_s` after it (the next pose will re-initialise then)."""
+        if self._t_s is None or not self._t_s < stamp_s <= self._t_s + self.config.max_gap_s:
+            return None
+        saved = self.backend, self._t_s, self._last_input
+        self.backend = copy.deepcopy(self.backend)
+        try:
+            self._predict_to(stamp_s)
+            return self.estimate()
+        finally:
+            self.backend, self._t_s, self._last_input = saved
 
     # --- inputs ------------------------------------------------------------------------------
 

@@ -155,8 +155,8 @@ def failsafe_thresholds(spec: GraphSpec) -> dict[str, float]:
     """The failsafe thresholds the graph's nodes will run with (their merged parameters)."""
     from uav_corridor.control.controller import FailsafeConfig
     from uav_corridor.control.radio import RadioLimits
-    from uav_corridor.estimation.estimator import EstimatorConfig
     from uav_corridor.graph.runner import merged_parameters
+    from uav_corridor.ros.velocity_observer import VelocityObserverConfig
     from uav_corridor.sim.flight_controller import FlightControllerConfig
     from uav_corridor.util.config import build
 
@@ -164,12 +164,14 @@ def failsafe_thresholds(spec: GraphSpec) -> dict[str, float]:
     controller = build(FailsafeConfig, params["position_controller"].get("failsafe", {}))
     fc = build(FlightControllerConfig, params["sim_node"].get("fc", {}))
     radio = build(RadioLimits, params["radio_bridge"].get("limits", {}))
-    max_gap = params["velocity_observer"].get("max_gap_s", EstimatorConfig().max_gap_s)
+    observer_params, observer = params["velocity_observer"], VelocityObserverConfig()
     return {"odometry_timeout_s": controller.odometry_timeout_s,
             "hold_s": controller.hold_s, "descent_thrust_ratio": controller.descent_thrust_ratio,
             "disarm_after_s": controller.disarm_after_s,
             "vision_timeout_s": controller.vision_timeout_s,
-            "observer_max_gap_s": float(max_gap),
+            "observer_max_gap_s": float(observer_params.get("max_gap_s", observer.max_gap_s)),
+            "observer_predict_after_s": float(observer_params.get("predict_after_s",
+                                                                  observer.predict_after_s)),
             "radio_command_timeout_s": radio.command_timeout_s,
             "fc_failsafe_timeout_s": fc.failsafe_timeout_s,
             "fc_failsafe_descent_hover_ratio": fc.failsafe_descent_hover_ratio,

@@ -157,19 +157,29 @@ def random_loss(rec: FaultFlightRecord, link: str, direction: str, probability: 
 
 def dropout_rides_through(rec: FaultFlightRecord, ev: FlightEvidence, t0_s: float,
                           t1_s: float) -> Check:
-    """A short mocap dropout costs at most a failsafe shorter than hold_s after which the
-    interrupted phase carries on."""
-    hold = rec.thresholds.get("hold_s", 1.0)
+    """A mocap dropout shorter than the observer's max_gap_s is predicted through by its
+    filter (no restart of the estimate) and, with the observer's drop-out predictions on,
+    by the controller too (no failsafe); without them (the lockstep graph) it costs a
+    failsafe shorter than hold_s after which the interrupted phase carries on."""
+    th = rec.thresholds
+    hold, max_gap = th.get("hold_s", 1.0), th.get("observer_max_gap_s", 0.5)
+    predicting = th.get("observer_predict_after_s", 0.0) > 0
     spans = failsafe_spans(ev, t0_s, t1_s + 0.2)
+    gaps = ev.figure_change("velocity_observer", "reinitialised_gap count", t0_s, t1_s + 1.0)
+    short = t1_s - t0_s < max_gap - FAILSAFE_MARGIN_S
     resumed = all(end - start < hold and after == before
                   for start, end, before, after in spans)
-    gaps = ev.figure_change("velocity_observer", "reinitialised_gap count", t0_s, t1_s + 1.0)
+    passed = (not spans if predicting and short else resumed) and \
+        (not gaps > 0 if short else True)  # nan: never counted
+    expected = ("no failsafe" if predicting and short else
+                f"no failsafe, or one shorter than hold_s = {hold:g} s resuming the "
+                "interrupted phase") + (f"; no restart of the estimate (max_gap_s = "
+                                        f"{max_gap:g} s)" if short else "")
     text = "; ".join(f"failsafe {s:.2f}-{e:.2f} s ({e - s:.2f} s): {b} -> failsafe -> {a}"
                      for s, e, b, a in spans) or "no failsafe"
     text += f"; observer restarts after a gap: {gaps:.0f}"
     return Check(f"{t1_s - t0_s:.1f} s mocap dropout at {t0_s:.2f} s ridden through",
-                 resumed, text, f"no failsafe, or one shorter than hold_s = {hold:g} s "
-                 "resuming the interrupted phase")
+                 passed, text, expected)
 
 
 def no_other_failsafe(ev: FlightEvidence, allowed: list[tuple[float, float]]) -> Check:
@@ -326,10 +336,14 @@ def corruption_counted(rec: FaultFlightRecord, ev: FlightEvidence, kind: str, t0
 
 def controller_failsafe(rec: FaultFlightRecord, ev: FlightEvidence, t0_s: float,
                         t1_s: float) -> list[Check]:
-    """Stale odometry at t0: failsafe within the timeout, level commands, hover thrust for
+    """Mocap lost at t0: the observer predicts for max_gap_s (when its predictions are on),
+    failsafe within the controller's timeout after that, level commands, hover thrust for
     hold_s, then the descent ratio of it; the vehicle descends."""
     th = rec.thresholds
-    timeout, hold = th.get("odometry_timeout_s", 0.1), th.get("hold_s", 1.0)
+    predicting = th.get("observer_predict_after_s", 0.0) > 0
+    timeout = th.get("odometry_timeout_s", 0.1) + (th.get("observer_max_gap_s", 0.5)
+                                                   if predicting else 0.0)
+    hold = th.get("hold_s", 1.0)
     ratio = th.get("descent_thrust_ratio", 0.92)
     spans = failsafe_spans(ev, t0_s, t0_s + 1.0)
     if not spans:
@@ -350,7 +364,8 @@ def controller_failsafe(rec: FaultFlightRecord, ev: FlightEvidence, t0_s: float,
         Check(f"failsafe {delay:.2f} s after the mocap dropout at {t0_s:.2f} s",
               delay <= timeout + FAILSAFE_MARGIN_S, f"{delay:.2f} s (until {end:.2f} s, "
               f"then {after or 'end of record'})",
-              f"<= odometry_timeout_s {timeout:g} s (+{FAILSAFE_MARGIN_S:g} s)"),
+              f"<= {'observer max_gap_s + ' if predicting else ''}odometry_timeout_s = "
+              f"{timeout:g} s (+{FAILSAFE_MARGIN_S:g} s)"),
         Check("failsafe commands are level", level <= 1e-6,
               f"max |roll|, |pitch|, |yaw rate| {level:.2g}", "0"),
         Check("failsafe holds, then descends", abs(measured_ratio - ratio) <= 0.01

@@ -3,7 +3,10 @@
 Subscribes to `/mocap/<object_name>/pose` (MOCAP QoS), `/cmd/attitude_thrust` (the known
 input, when `command.enabled`) and `/vision/corridor_offset` (when `vision.enabled`);
 publishes nav_msgs/Odometry (frame `world`, child `base_link`, twist in base_link) for every
-incorporated pose, stamped with that pose's stamp, and optionally the finite-difference
+incorporated pose, stamped with that pose's stamp; while poses are missing for longer than
+`predict_after_s`, predictions at `predict_rate_hz` (stamped with the last pose's stamp plus
+the time since it arrived) for up to `max_gap_s`, so the controller rides through a short
+mocap drop-out and fails safe on a long one; and optionally the finite-difference
 velocity on /state/velocity_fd (TwistStamped, world). The estimator is
 `uav_corridor.estimation.estimator.VelocityEstimator` (docs/estimation.md).
 """
@@ -53,6 +56,11 @@ class VelocityObserverConfig(EstimatorConfig):
                                              "/state/velocity_fd (comparison)")
     stale_timeout_s: float = param(0.1, "no pose for this long: /diagnostics reports stale",
                                    min=0.001, max=60.0, unit="s")
+    predict_after_s: float = param(0.03, "no pose for this long: publish predictions (until "
+                                   "max_gap_s after the last one); 0 = never", min=0.0,
+                                   max=10.0, unit="s")
+    predict_rate_hz: float = param(100.0, "rate of the predictions in a drop-out", min=1.0,
+                                   max=1000.0, unit="Hz")
 
 
 class VelocityObserver(Node):
@@ -62,7 +70,8 @@ class VelocityObserver(Node):
         self.core = VelocityEstimator(self.config)
         self.fd = FiniteDifference()
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
-        self._last_pose_s: float | None = None
+        self._last_pose_s: float | None = None  # node clock when the last pose arrived
+        self._pose_stamp_s: float | None = None  # its estimate's stamp
         self._odom_pub = self.create_publisher(Odometry, topics.ODOMETRY, qos.STATE)
         self._fd_pub = (self.create_publisher(TwistStamped, topics.VELOCITY_FD, qos.STATE)
                         if self.config.publish_velocity_fd else None)
@@ -73,6 +82,8 @@ class VelocityObserver(Node):
         if self.config.vision.enabled:
             self.create_subscription(Vector3Stamped, topics.CORRIDOR_OFFSET, self._on_offset,
                                      qos.STATE)
+        if self.config.predict_after_s > 0:
+            self.create_timer(1.0 / self.config.predict_rate_hz, self._predict)
         self.get_logger().info(f"estimating from {pose_topic} with {self._describe()}")
 
     def _describe(self) -> str:
@@ -95,6 +106,8 @@ class VelocityObserver(Node):
         except (MessageConversionError, EstimationError) as exc:
             self._reject("invalid_pose", f"dropping a pose: {exc}")
             return
+        if step.estimate is not None:
+            self._pose_stamp_s = step.estimate.stamp_s
         self._publish(step)
         if self._fd_pub is not None:
             velocity = self.fd.add(measurement.stamp_s, measurement.position_m)
@@ -102,6 +115,20 @@ class VelocityObserver(Node):
                 self._fd_pub.publish(velocity_to_twist(measurement.stamp_s, velocity,
                                                        self.config.frame_id))
         self.diagnostics.health.sample("process_ms", (time.perf_counter() - start) * 1e3)
+
+    def _predict(self) -> None:
+        """In a drop-out of the poses: the estimate predicted to now, on the poses' clock."""
+        if self._last_pose_s is None or self._pose_stamp_s is None:
+            return
+        silent_s = self._now_s() - self._last_pose_s
+        if silent_s <= self.config.predict_after_s:
+            return
+        estimate = self.core.predicted(self._pose_stamp_s + silent_s)
+        if estimate is None:
+            return  # beyond max_gap_s: no odometry (the controller fails safe)
+        self.diagnostics.health.count("predicted")
+        self._odom_pub.publish(estimate_to_odometry(estimate, self.config.frame_id,
+                                                    self.config.child_frame_id))
 
     def _on_command(self, msg: Joy) -> None:
         try:
