@@ -102,7 +102,9 @@ def every_link_works(observed: dict[str, Any]) -> bool:
     return (counts.get("mocap/uav/pose", 0) >= 50 and counts.get("camera/image_raw", 0) >= 5
             and counts.get("sim/ground_truth", 0) >= 50
             and int(sim.get("dsm2 frames", 0)) > 0 and int(sim.get("mavlink messages", 0)) > 0
-            and diagnostics(observed, "radio_mavlink").get("link") == "connected")
+            and diagnostics(observed, "radio_mavlink").get("link") == "connected"
+            and {"sim_node", "mocap_bridge", "camera_node", "radio_dsm2"}
+            <= set(observed.get("diagnostics", {})))
 
 
 @pytest.fixture(scope="module")
