@@ -56,7 +56,7 @@ class FlightOptions:
     vicon_rate_hz: float = 100.0  # the sim's vicon.rate_hz (the Vicon wire clock)
     #: the sim's pacing on top of the lockstep: faster than real time, every wall-clock
     #: hiccup of a wire link would become a longer gap in sim time (an unscripted fault)
-    max_real_time_factor: float = 1.0
+    max_real_time_factor: float = 0.7
 
 
 @dataclass
