@@ -55,7 +55,8 @@ class FlightOptions:
     wall_limit_s: float = 300.0
     vicon_rate_hz: float = 100.0  # the sim's vicon.rate_hz (the Vicon wire clock)
     #: the sim's pacing on top of the lockstep: faster than real time, every wall-clock
-    #: hiccup of a wire link would become a longer gap in sim time (an unscripted fault)
+    #: hiccup of a wire link would become a longer gap in sim time (an unscripted fault);
+    #: below it, the 2-core machine has headroom for the backlog after a blackout (R11)
     max_real_time_factor: float = 0.7
 
 
