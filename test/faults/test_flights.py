@@ -15,7 +15,7 @@ import pytest
 from uav_corridor.faults.evidence import FlightEvidence, read_evidence
 from uav_corridor.faults.flight import FaultFlightRecord
 from uav_corridor.faults.outcomes import collisions, floor_z
-from uav_corridor.faults.scenarios import SCENARIOS
+from uav_corridor.faults.scenarios import SCENARIOS, Scenario
 from uav_corridor.graph.spec import load_graph
 from uav_corridor.mission.demo import corridor_of
 from uav_corridor.paths import config_dir
@@ -23,9 +23,10 @@ from uav_corridor.paths import config_dir
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def fly(name: str, out: Path) -> tuple[FaultFlightRecord, FlightEvidence, str]:
+def fly(name: str, out: Path, *script: str) -> tuple[FaultFlightRecord, FlightEvidence, str]:
+    which = ["--script", *script, "--name", name] if script else [name]
     result = subprocess.run(
-        [sys.executable, "-m", "uav_corridor", "faults", name, "--quiet", "--out", str(out)],
+        [sys.executable, "-m", "uav_corridor", "faults", *which, "--quiet", "--out", str(out)],
         cwd=ROOT, capture_output=True, text=True, timeout=380)
     log = f"{result.stdout}\n{result.stderr}"
     records = list(out.glob("*/faults.json"))
@@ -33,7 +34,8 @@ def fly(name: str, out: Path) -> tuple[FaultFlightRecord, FlightEvidence, str]:
     record = FaultFlightRecord.read(records[0])
     assert record.bag, log
     base = load_graph(config_dir() / "graphs" / "corridor_flight.yaml", config_dir())
-    corridor = corridor_of(base, SCENARIOS[name].corridor_length_m)
+    scenario = SCENARIOS.get(name, Scenario(name, "script", "no collision", ()))
+    corridor = corridor_of(base, scenario.corridor_length_m)
     failed = [c for c in record.checks if not c["passed"]]
     assert record.checks and not failed, log + json.dumps(failed, indent=1)
     assert result.returncode == 0, log
@@ -82,3 +84,22 @@ def test_radio_lost_the_vehicle_descends_and_stays_disarmed(tmp_path: Path) -> N
     assert "failsafe" not in [p for _t, p in ev.controller_phases], log  # odometry was fine
     assert ev.log.truth_position.values[-1, 2] - floor_z(ev) < 0.05, log
     assert not collisions(ev), log
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_a_receiver_failsafe_on_the_ground_aborts_the_takeoff_and_it_is_flown_again(
+        tmp_path: Path) -> None:
+    """The radio cut while armed on the floor: the vehicle's receiver failsafe disarms it at
+    once, and it refuses to re-arm at climb throttle. The controller aborts the takeoff that
+    does not leave the ground, mission_node arms and takes off again, the mission completes."""
+    script = tmp_path / "takeoff.yaml"
+    script.write_text("- {target: radio, kind: blackout, phase: takeoff, after_s: 0.2, "
+                      "duration_s: 0.6}\n")
+    _record, ev, log = fly("takeoff_radio_cut", tmp_path / "out", str(script))
+    phases = [p for _t, p in ev.controller_phases]
+    first = phases.index("takeoff")
+    assert phases[first:first + 4] == ["takeoff", "disarmed", "idle", "takeoff"], (phases, log)
+    assert ev.figure("position_controller", "takeoff aborts count") == 1, log
+    assert ev.final_mission_phase == "done", log
+    assert not collisions(ev) and ev.metrics.contacts == 0, log
