@@ -47,7 +47,8 @@ def test_every_link_goes_through_the_proxy_or_the_relay(tmp_path: Path) -> None:
     assert (sim["radio"]["dsm2_port"], sim["radio"]["mavlink_port"]) == (41002, 41003)
     assert sim["camera"]["video_port"] == 41004
     assert nodes["camera_node"]["source"] == LINKS.relay.url
-    assert sim["real_time_factor"] == 1.0 and sim["lockstep"]["enabled"] is True
+    assert sim["real_time_factor"] == FlightOptions().max_real_time_factor == 0.7
+    assert sim["lockstep"]["enabled"] is True
     assert nodes["vanishing_point_node"]["restart"] == "on-failure"
     assert nodes["mocap_bridge"]["restart"] == "never"  # only the killed node restarts
     assert nodes["radio_bridge"]["protocol"] == "dsm2"
