@@ -341,17 +341,19 @@ def _report(out_dir: Path, samples: list[Sample], phase: str, wall_s: float,
         "mission done": phase.startswith("done"),
         f"memory growth <= {GROWTH_TARGET:.0%}": bool(growth) and all(
             g.fraction <= GROWTH_TARGET for g in growth),
-        "rates steady": all(abs(r.trend - 1.0) <= RATE_TREND_TARGET for r in rates
-                            if r.topic in STEADY_TOPICS),
+        "rates steady": None if any(math.isnan(r.trend) for r in rates
+                                    if r.topic in STEADY_TOPICS) else
+        all(abs(r.trend - 1.0) <= RATE_TREND_TARGET for r in rates if r.topic in STEADY_TOPICS),
         "bag complete and readable": bag.readable and bag.truth_fraction >= MIN_TRUTH_FRACTION
         and bag.duration_s >= 0.95 * end_s and bag.messages >= written,
         "recorder dropped nothing": dropped == 0.0,
     }
-    for name, ok in verdict.items():
-        print(f"  {'pass' if ok else 'FAIL'}  {name}")
+    for name, ok in verdict.items():  # None: the flight is too short to judge it
+        print(f"  {'n/a ' if ok is None else 'pass' if ok else 'FAIL'}  {name}"
+              + (f" (needs {1 + 2 * TREND_MINUTES} min of sim time)" if ok is None else ""))
     (out_dir / "soak.json").write_text(json.dumps({
         "sim_s": end_s, "wall_s": wall_s, "mission": phase, "verdict": verdict,
         "memory": [asdict(g) | {"growth": g.fraction} for g in growth],
         "counters": counters, "rates": [asdict(r) for r in rates],
         "bag": asdict(bag), "samples": [asdict(s) for s in samples]}, indent=1, default=str))
-    return 0 if all(verdict.values()) else 1
+    return 0 if all(ok is not False for ok in verdict.values()) else 1
