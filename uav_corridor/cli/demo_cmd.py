@@ -105,46 +105,38 @@ def run(args: argparse.Namespace) -> int:
 def _watch(runner: object, corridor: object, options: DemoOptions, started: float,
            quiet: bool, interrupted: object) -> tuple[str, str]:
     """Spin a monitor until the mission ends, a node dies or time runs out."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from uav_corridor.ros.watch import watching
 
-    from uav_corridor.ros.monitor import FlightMonitor
-
-    context = rclpy.context.Context()
-    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    monitor = FlightMonitor(corridor, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(monitor)
     last_print = 0.0
     failure = ""
-    try:
-        while not interrupted():
-            executor.spin_once(timeout_sec=0.05)
-            for event in runner.poll():
-                if event.kind == "failed":
-                    failure = f"{event.name} exited with code {event.exit_code}"
-            if failure:
-                break
-            phase = monitor.phase
-            if phase.startswith(("done", "failed")):
-                break
-            elapsed = time.monotonic() - started
-            if elapsed > options.duration_s:
-                failure = f"time limit of {options.duration_s:g} s reached in phase {phase!r}"
-                break
-            if not phase.strip() and elapsed > STARTUP_S:
-                failure = "the mission did not start (no mission/phase)"
-                break
-            if not quiet and time.monotonic() - last_print > 0.5:
-                last_print = time.monotonic()
-                print("\r" + monitor.status_line()[:160].ljust(160), end="", flush=True)
-        return monitor.phase, failure
-    finally:
-        if not quiet:
-            print()
-        executor.shutdown()
-        monitor.destroy_node()
-        rclpy.try_shutdown(context=context)
+    with watching(corridor) as watch:
+        monitor = watch.monitor
+        try:
+            while not interrupted():
+                watch.spin_once(0.05)
+                for event in runner.poll():
+                    if event.kind == "failed":
+                        failure = f"{event.name} exited with code {event.exit_code}"
+                if failure:
+                    break
+                phase = monitor.phase
+                if phase.startswith(("done", "failed")):
+                    break
+                elapsed = time.monotonic() - started
+                if elapsed > options.duration_s:
+                    failure = (f"time limit of {options.duration_s:g} s reached in phase "
+                               f"{phase!r}")
+                    break
+                if not phase.strip() and elapsed > STARTUP_S:
+                    failure = "the mission did not start (no mission/phase)"
+                    break
+                if not quiet and time.monotonic() - last_print > 0.5:
+                    last_print = time.monotonic()
+                    print("\r" + monitor.status_line()[:160].ljust(160), end="", flush=True)
+            return monitor.phase, failure
+        finally:
+            if not quiet:
+                print()
 
 
 def _report(out_dir: Path, corridor: object, phase: str, failure: str, wall_s: float,

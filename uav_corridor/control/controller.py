@@ -201,6 +201,7 @@ class PositionController:
         self._takeoff_at_s = float("-inf")
         self._touchdown_since_s: float | None = None
         self._takeoff_from_z_m = 0.0
+        self._takeoff_need_m = 0.0  # climb required by the takeoff check
         self._yaw_hold = 0.0
         self.takeoff_aborts = 0
 
@@ -265,6 +266,9 @@ class PositionController:
         self._takeoff_from_z_m = p[2]
         self.reference = path(p, [target], self._yaw_hold, self._takeoff_at_s,
                               m.climb_speed_m_s, m.max_accel_m_s2, kind="takeoff")
+        reference_climb = self.reference.sample(self._takeoff_at_s + m.takeoff_check_s) \
+            .position_m[2] - p[2]
+        self._takeoff_need_m = min(m.takeoff_min_climb_m, 0.5 * reference_climb)
         self._enter(Phase.TAKEOFF)
         wait = self._takeoff_at_s - now_s
         return Reply(True, f"taking off to z = {target[2]:.2f} m"
@@ -433,15 +437,11 @@ class PositionController:
         """A vehicle still on the ground `takeoff_check_s` into the climb was never armed by
         its flight controller (a lost ARM, a receiver failsafe on the ground): flying the
         rest of the mission on the reference's time would be a mission on the floor."""
-        m = self.config.mission
-        if self.phase is not Phase.TAKEOFF or self.reference is None or \
-                now_s < self._takeoff_at_s + m.takeoff_check_s:
+        if self.phase is not Phase.TAKEOFF or \
+                now_s < self._takeoff_at_s + self.config.mission.takeoff_check_s:
             return False
         assert self.state is not None
-        reference_climb = self.reference.sample(self._takeoff_at_s + m.takeoff_check_s) \
-            .position_m[2] - self._takeoff_from_z_m
-        need = min(m.takeoff_min_climb_m, 0.5 * reference_climb)
-        return self.state.position_m[2] - self._takeoff_from_z_m < need
+        return self.state.position_m[2] - self._takeoff_from_z_m < self._takeoff_need_m
 
     def _start_failsafe(self, now_s: float) -> None:
         self._interrupted = (self.phase, self.reference) \

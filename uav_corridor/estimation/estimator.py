@@ -164,11 +164,6 @@ class VelocityEstimator:
         return StateEstimate(self._t_s, b.position(), b.velocity(), self._orientation.copy(),
                              b.position_cov(), b.velocity_cov(), accel)
 
-    @property
-    def stamp_s(self) -> float | None:
-        """Stamp of the current estimate (None before the first pose)."""
-        return self._t_s
-
     def predicted(self, stamp_s: float) -> StateEstimate | None:
         """The estimate predicted forward to `stamp_s` (with the command input when on),
         without changing the filter: for riding through a short drop-out of the poses.

@@ -1,4 +1,4 @@
-"""Following a running graph from a tool (the fault flights, the soak benchmark).
+"""Following a running graph from a tool (the demo, the fault flights, the soak benchmark).
 
 `watching(corridor)` gives the demo's `FlightMonitor` (mission phase, ground truth, rates)
 and the newest /diagnostics values of every node, on a Context of their own; the caller
