@@ -13,13 +13,18 @@ from rclpy.qos import (
 #: Camera images and camera_info: best effort, keep last 5 (rclpy's sensor-data profile).
 SENSOR_DATA: QoSProfile = qos_profile_sensor_data
 
-#: Mocap poses: best effort, depth 1; a late pose is worth less than the next one.
+#: Mocap poses: best effort (a lost datagram is not worth re-sending), keep last 10. The
+#: depth is a subscriber's queue: poses published back to back (a burst after a network
+#: stall) must each reach the filter in order, not overwrite each other before the executor
+#: takes them. At 100 Hz, 10 poses are 0.1 s, the controller's stale-odometry limit.
 MOCAP: QoSProfile = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
+    history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
 #: Newest-only processing input (vision pipeline stages): best effort, depth 1.
-LATEST_ONLY: QoSProfile = MOCAP
+LATEST_ONLY: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
 #: State estimates and vision results: reliable, keep last 10.
 STATE: QoSProfile = QoSProfile(
