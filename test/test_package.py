@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import ast
 import re
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
 
 from uav_corridor.nodes import NODES
 
@@ -89,3 +94,60 @@ def test_lock_file_pins_every_requirement() -> None:
                      "mcap-ros2-support", "pybullet"):
         assert required in names, required
     assert any(line.startswith("ros-jazzy-rclpy[fastrtps]==") for line in lines)
+
+
+def _rosdep_list() -> dict[str, Any]:
+    return yaml.safe_load((ROOT / "test" / "rosdep_keys.yaml").read_text())
+
+
+def _third_party_imports(directory: Path) -> set[str]:
+    found: set[str] = set()
+    for path in directory.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            found |= {n.split(".")[0] for n in names}
+    ros = set(_rosdep_list()["jazzy_packages"])
+    return {m for m in found if m not in sys.stdlib_module_names and m not in ros
+            and m not in ("uav_corridor", "__future__")}
+
+
+def test_package_xml_keys_resolve_to_rosdep_or_jazzy_packages() -> None:
+    """Every dependency is a rosdep key of rosdep/python.yaml or a Jazzy package (the
+    entries copied into test/rosdep_keys.yaml), with a rule for debian or ubuntu."""
+    listed = _rosdep_list()
+    keys, packages = listed["python_yaml"], listed["jazzy_packages"]
+    depends = [e.text or "" for e in _package_xml() if e.tag.endswith("depend")]
+    unknown = [d for d in depends if d not in keys and d not in packages]
+    assert not unknown, f"not rosdep keys nor Jazzy packages: {unknown}"
+    for key in set(depends) & set(keys):
+        rules = keys[key]
+        assert {"debian", "ubuntu"} & set(rules) or "*" in rules, key
+
+
+@pytest.mark.parametrize(("directory", "tags"), [
+    ("uav_corridor", ("exec_depend", "depend")),
+    ("test", ("exec_depend", "depend", "test_depend")),
+])
+def test_every_imported_third_party_module_is_declared(directory: str,
+                                                       tags: tuple[str, ...]) -> None:
+    """A module's rosdep key is in package.xml; a module without a key (`null`) is named in
+    package.xml's comments and in the README's install notes with its pip package."""
+    modules = _rosdep_list()["modules"]
+    imported = _third_party_imports(ROOT / directory)
+    unlisted = imported - set(modules)
+    assert not unlisted, f"add to test/rosdep_keys.yaml modules: {sorted(unlisted)}"
+    declared = {e.text for e in _package_xml() if e.tag in tags}
+    xml_text = (ROOT / "package.xml").read_text()
+    readme = (ROOT / "README.md").read_text()
+    for module in sorted(imported):
+        key = modules[module]
+        if key is None:
+            assert f"`{module}`" in xml_text and "no rosdep key" in xml_text.lower(), module
+            assert "pip install" in readme and module in readme, module
+        else:
+            assert key in declared, f"{module} needs <{tags[0]}>{key}</{tags[0]}>"
