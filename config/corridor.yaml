@@ -1,7 +1,7 @@
 # The corridor's geometry, given to every node of a graph (key /**), so that the simulator,
 # the observer, the controller and the vision agree on where the corridor is.
 # Corridor frame: x along it from the entrance, y left, z up, origin on the centre line at
-# mid-height at the entrance (uav_corridor/corridor.py).
+# mid-height at the entrance (uav_corridor/common/corridor.py).
 /**:
   ros__parameters:
     corridor:            # sim_node, position_controller

@@ -19,6 +19,15 @@ vanishing_point_node:
       width: 320
       # image height of these intrinsics [px] (range 1 .. 16384)
       height: 240
+    frozen:
+      # consecutive unchanged frames after which the camera is frozen (range 2 .. 100000)
+      max_unchanged_frames: 10
+      # and over at least this much of their stamps [s] (range 0.0 .. 3600.0)
+      min_unchanged_s: 0.5
+      # mean thumbnail change below which a frame is unchanged while the vehicle moves [grey levels] (range 0.0 .. 255.0)
+      max_mean_change: 0.5
+      # speed above which the picture must change [m/s] (range 0.0 .. 100.0)
+      min_speed_m_s: 0.05
     estimator:
       segments:
         # line segment detector (one of: edlines, lsd)

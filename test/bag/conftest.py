@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from uav_corridor.bag.samples import project_messages
 from uav_corridor.bag.writer import BagWriter, WriterOptions
+from uav_corridor.tools.samples.messages import project_messages
 
 #: start of the sample recordings: 2024-01-01T00:00:00Z [ns]
 T0_NS = 1_704_067_200_000_000_000

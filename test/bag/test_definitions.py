@@ -11,7 +11,7 @@ from mcap_ros2._dynamic import generate_dynamic
 
 from uav_corridor.bag import definitions
 from uav_corridor.bag.errors import DefinitionNotFoundError, UnknownMessageTypeError
-from uav_corridor.bag.samples import project_messages
+from uav_corridor.tools.samples.messages import project_messages
 
 PROJECT_TYPES = sorted({definitions.type_name_of(m) for m in project_messages(0, 0).values()})
 

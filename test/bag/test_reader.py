@@ -12,8 +12,8 @@ from mcap.reader import make_reader
 
 from uav_corridor.bag.errors import BagFormatError
 from uav_corridor.bag.reader import BagDamagedError, BagReader, read_messages
-from uav_corridor.bag.samples import write_foreign_bag
 from uav_corridor.bag.writer import WriterOptions
+from uav_corridor.tools.samples.messages import write_foreign_bag
 
 from .conftest import T0_NS
 
@@ -168,7 +168,7 @@ def test_unchunked_file_from_another_writer_is_summarised_by_scanning(tmp_path: 
     from rclpy.serialization import serialize_message
 
     from uav_corridor.bag.definitions import message_definition
-    from uav_corridor.bag.samples import pose_message
+    from uav_corridor.tools.samples.messages import pose_message
 
     path = tmp_path / "flat.mcap"
     with path.open("wb") as f:

@@ -10,8 +10,8 @@ from rclpy.serialization import serialize_message
 from uav_corridor.bag.errors import BagConfigError, BagWriteError, UnknownMessageTypeError
 from uav_corridor.bag.reader import BagReader
 from uav_corridor.bag.recorder import Recorder, TopicSelection, is_hidden
-from uav_corridor.bag.samples import image_message, pose_message
 from uav_corridor.bag.writer import WriterOptions
+from uav_corridor.tools.samples.messages import image_message, pose_message
 
 from .conftest import T0_NS
 

@@ -14,9 +14,9 @@ from mcap_ros2.decoder import DecoderFactory
 from uav_corridor.bag import definitions
 from uav_corridor.bag.errors import BagConfigError, BagWriteError
 from uav_corridor.bag.reader import BagReader
-from uav_corridor.bag.samples import pose_message
 from uav_corridor.bag.writer import BagWriter, WriterOptions, header_stamp_ns
 from uav_corridor.ros import qos
+from uav_corridor.tools.samples.messages import pose_message
 
 from .conftest import T0_NS
 

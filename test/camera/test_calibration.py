@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from uav_corridor.camera.calibration import load_camera_info, resolve_camera_info_url
-from uav_corridor.paths import config_file
-from uav_corridor.vision.camera import CameraInfoError, CameraModel
+from uav_corridor.common.camera_model import CameraInfoError, CameraModel
+from uav_corridor.util.paths import config_file
 
 
 def test_package_url_names_the_package_config() -> None:

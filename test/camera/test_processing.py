@@ -11,7 +11,7 @@ from uav_corridor.camera.processing import (
     ImageProcessor,
     ProcessingOptions,
 )
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 
 CAMERA = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240)
 DISTORTED = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240, (-0.3, 0.08, 0.0, 0.0, 0.0))

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from uav_corridor.camera.synthetic_sequence import TRUTH_FILE, image_digest, write_sequence
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.synthetic import CorridorScene
 from uav_corridor.vision.validation import Case
 

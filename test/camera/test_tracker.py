@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 
 from uav_corridor.camera.tracker import CameraModelTracker, FallbackCamera
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 
 FALLBACK = FallbackCamera().model()
 INFO = CameraModel(300.0, 300.0, 160.0, 120.0, 320, 240)
 
 
 def test_fallback_defaults_match_the_package_camera_file() -> None:
-    from uav_corridor.paths import config_file
+    from uav_corridor.util.paths import config_file
 
     packaged = CameraModel.load(config_file("camera.yaml"))
     assert (FALLBACK.K == packaged.K).all()

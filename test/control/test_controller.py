@@ -9,6 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from uav_corridor.common.corridor import CorridorGeometry
+from uav_corridor.common.measurements import CorridorOffsetMeasurement
 from uav_corridor.control.controller import (
     ControllerConfig,
     Phase,
@@ -17,7 +19,6 @@ from uav_corridor.control.controller import (
     StateError,
     VehicleConfig,
 )
-from uav_corridor.corridor import CorridorGeometry
 
 from .plant import Plant
 
@@ -105,10 +106,10 @@ def test_goal_and_corridor() -> None:
     assert f.ctrl.follow_corridor(f.t).ok and f.ctrl.phase is Phase.CORRIDOR
     f.run(3.0)
     # vision says we are 0.2 half-widths left of the centre line: the controller steers by it
-    f.ctrl.update_corridor_offset(0.2, 0.0, f.t)
+    f.ctrl.update_corridor_offset(CorridorOffsetMeasurement(f.t, 0.2, 0.0))
     p_before = f.plant.p.copy()
     for _ in range(40):
-        f.ctrl.update_corridor_offset(0.2, 0.0, f.t)
+        f.ctrl.update_corridor_offset(CorridorOffsetMeasurement(f.t, 0.2, 0.0))
         f.run(0.01)
     assert f.plant.p[1] < p_before[1] - 1e-3  # pushed right by the vision offset
     f.run(40.0)
@@ -186,7 +187,7 @@ def test_non_finite_inputs_are_refused() -> None:
         State.from_arrays(0.0, (0, math.nan, 0), (0, 0, 0), (0, 0, 0, 1))
     ctrl = make()
     with pytest.raises(StateError, match="not finite"):
-        ctrl.update_corridor_offset(math.inf, 0.0, 0.0)
+        ctrl.update_corridor_offset(CorridorOffsetMeasurement(0.0, math.inf, 0.0))
 
 
 def test_non_finite_command_gives_the_safe_command() -> None:

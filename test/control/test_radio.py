@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from uav_corridor.control.command import AttitudeThrustCommand, NonFiniteCommandError
+from uav_corridor.common.command import AttitudeThrustCommand, NonFiniteCommandError
 from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols.rc import StickMapping

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.control import reference as ref
-from uav_corridor.corridor import CorridorGeometry
 
 
 @pytest.mark.parametrize(("length", "v", "a"), [(4.0, 0.5, 1.0), (0.1, 0.5, 1.0)])

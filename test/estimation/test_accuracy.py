@@ -14,6 +14,7 @@ from functools import cache
 import numpy as np
 import pytest
 
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.estimation import euroc
 from uav_corridor.estimation import trajectories as tr
 from uav_corridor.estimation.estimator import BodyOffsetConfig, EstimatorConfig
@@ -21,8 +22,7 @@ from uav_corridor.estimation.evaluate import run_estimator, velocity_rms
 from uav_corridor.estimation.finite_difference import finite_difference_velocity
 from uav_corridor.estimation.kalman import KalmanConfig
 from uav_corridor.estimation.known_input import KnownInputConfig
-from uav_corridor.estimation.types import PoseMeasurement
-from uav_corridor.paths import DataNotFoundError
+from uav_corridor.util.paths import DataNotFoundError
 
 A_MAX = 19.6
 DURATION_S = 20.0

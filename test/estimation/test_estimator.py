@@ -8,20 +8,15 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.corridor import CorridorParams
+from uav_corridor.common.corridor import CorridorParams
+from uav_corridor.common.measurements import CorridorOffsetMeasurement, PoseMeasurement
 from uav_corridor.estimation.estimator import (
     BodyOffsetConfig,
     EstimatorConfig,
     VelocityEstimator,
     VisionFusionConfig,
 )
-from uav_corridor.estimation.types import (
-    CorridorOffsetMeasurement,
-    EstimatorConfigError,
-    Event,
-    InvalidMeasurementError,
-    PoseMeasurement,
-)
+from uav_corridor.estimation.types import EstimatorConfigError, Event, InvalidMeasurementError
 
 LEVEL = np.array([0.0, 0.0, 0.0, 1.0])
 VELOCITY = np.array([1.0, 0.5, -0.2])

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.estimation import euroc
-from uav_corridor.paths import DataNotFoundError
+from uav_corridor.util.paths import DataNotFoundError
 
 VICON_HEADER = ("#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],"
                 "q_RS_y [],q_RS_z []\n")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.signal import place_poles
 
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.estimation import trajectories as tr
 from uav_corridor.estimation.estimator import EstimatorConfig
 from uav_corridor.estimation.evaluate import run_estimator
@@ -18,7 +19,7 @@ from uav_corridor.estimation.observer import (
     design_settling_time_s,
     discrete_gain,
 )
-from uav_corridor.estimation.types import EstimatorConfigError, PoseMeasurement
+from uav_corridor.estimation.types import EstimatorConfigError
 
 POLES = [(-20.0, -20.0, -20.0), (-9.0, -9.0), (-5.0, -8.0, -12.0), (-20.0, -25.0)]
 

@@ -18,6 +18,7 @@ from uav_corridor.camera.mjpeg import MjpegServer, encode_jpeg
 from uav_corridor.faults.mjpeg_relay import MjpegFaultRelay, RelayError, blank_view, read_parts
 from uav_corridor.faults.schedule import Fault, FaultSchedule, SimClock
 from uav_corridor.util.net import free_tcp_port
+from uav_corridor.vision import FailureReason
 
 
 def corridor_like(seed: int) -> np.ndarray:
@@ -162,8 +163,8 @@ def test_a_blank_view_has_the_mean_colour_and_no_edges(relay: tuple,
 
 
 def test_the_vision_finds_no_corridor_in_black_or_blank_frames() -> None:
-    from uav_corridor.paths import config_file
-    from uav_corridor.vision.camera import CameraModel
+    from uav_corridor.common.camera_model import CameraModel
+    from uav_corridor.util.paths import config_file
     from uav_corridor.vision.estimator import CorridorEstimator
     from uav_corridor.vision.synthetic import render_corridor
 
@@ -173,7 +174,7 @@ def test_the_vision_finds_no_corridor_in_black_or_blank_frames() -> None:
     assert estimator.estimate(scene).ok
     for image in (np.zeros_like(scene), blank_view(scene, np.random.default_rng(0))):
         result = estimator.estimate(image)
-        assert not result.ok and "too few segments" in result.reason
+        assert not result.ok and result.reason is FailureReason.TOO_FEW_SEGMENTS
 
 
 def test_the_relay_may_start_before_its_upstream() -> None:

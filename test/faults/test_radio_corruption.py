@@ -12,7 +12,8 @@ from __future__ import annotations
 import collections
 import random
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.platform import load_platform
 from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits
 from uav_corridor.faults.udp_proxy import flip_bytes
 from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS, DsmFormat
@@ -20,7 +21,6 @@ from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.flight_controller import FlightController, FlightControllerConfig
 from uav_corridor.sim.mavlink_vehicle import MavlinkVehicle
 from uav_corridor.sim.mixer import Mixer, rotor_layout
-from uav_corridor.sim.platform import load_platform
 from uav_corridor.sim.radio import DsmReceiver
 
 HOVER = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.49, True)

@@ -10,8 +10,8 @@ import yaml
 
 from uav_corridor.graph.runner import GraphRunner, merged_parameters
 from uav_corridor.graph.spec import GraphSpec, NodeEntry, parse_graph
-from uav_corridor.paths import config_dir
 from uav_corridor.util.net import free_udp_port
+from uav_corridor.util.paths import config_dir
 
 
 def wait_for(runner: GraphRunner, kinds: set[str], timeout_s: float = 30.0) -> list:

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uav_corridor.graph.spec import GraphFileError, load_graph, parse_graph
-from uav_corridor.paths import config_dir
+from uav_corridor.util.paths import config_dir
 
 DIRS = (config_dir(),)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.mission.flightlog import FlightLog, Series, phase_spans
 from uav_corridor.mission.metrics import compute_metrics, verdict_criteria
 from uav_corridor.mission.report import write_report

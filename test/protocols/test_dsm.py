@@ -6,7 +6,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_corridor.paths import DataNotFoundError, require_shared_data
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols.dsm import (
     ARDUPILOT,
@@ -17,6 +16,7 @@ from uav_corridor.protocols.dsm import (
     DsmFrameError,
     DsmStreamDecoder,
 )
+from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 
 
 def independent_decode(frame: bytes, bits: int) -> dict[int, int]:

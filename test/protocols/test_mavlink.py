@@ -11,10 +11,10 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand, NonFiniteCommandError
+from uav_corridor.common.command import AttitudeThrustCommand, NonFiniteCommandError
 from uav_corridor.control.link import UdpLink, open_link
-from uav_corridor.paths import DataNotFoundError, require_shared_data
 from uav_corridor.protocols import mavlink as ml
+from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 
 
 class Buffer:

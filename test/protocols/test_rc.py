@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uav_corridor.control.command import AttitudeThrustCommand, NonFiniteCommandError
+from uav_corridor.common.command import AttitudeThrustCommand, NonFiniteCommandError
 from uav_corridor.protocols.rc import StickMapping
 
 STICKS = StickMapping()

@@ -11,11 +11,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from uav_corridor.bag.reader import BagReader
-from uav_corridor.bag.samples import pose_message, write_foreign_bag
 from uav_corridor.bag.writer import BagWriter, WriterOptions
 from uav_corridor.ros import qos
 from uav_corridor.ros.bag_player import BagPlayer
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.tools.samples.messages import pose_message, write_foreign_bag
 from uav_corridor.util.health import Level
 
 T0_NS = 1_704_067_200_000_000_000

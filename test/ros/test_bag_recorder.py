@@ -16,10 +16,10 @@ from std_msgs.msg import String
 
 from uav_corridor.bag.qos import profiles_from_yaml
 from uav_corridor.bag.reader import BagReader
-from uav_corridor.bag.samples import image_message, pose_message
 from uav_corridor.ros import qos
 from uav_corridor.ros.bag_recorder import BagRecorder
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.tools.samples.messages import image_message, pose_message
 
 
 def _recorder(executor: Any, bag: Path, **overrides: Any) -> BagRecorder:

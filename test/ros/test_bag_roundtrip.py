@@ -14,11 +14,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from uav_corridor.bag import definitions
 from uav_corridor.bag.qos import profiles_from_yaml
 from uav_corridor.bag.reader import BagReader
-from uav_corridor.bag.samples import project_messages
 from uav_corridor.ros import qos
 from uav_corridor.ros.bag_player import BagPlayer
 from uav_corridor.ros.bag_recorder import BagRecorder
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.tools.samples.messages import project_messages
 
 PREFIX = "/rt"  # keeps the test's /clock and /diagnostics apart from the nodes' own
 ROUNDS = 8

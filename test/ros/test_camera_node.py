@@ -20,11 +20,12 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from uav_corridor.camera.mjpeg import MjpegServer
 from uav_corridor.camera.sources import SourceSpecError
+from uav_corridor.common.camera_model import CameraInfoError
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.camera_node import CameraNode
-from uav_corridor.ros.conversions import image_to_array, stamp_to_s
+from uav_corridor.ros.conversions.image import image_to_array
+from uav_corridor.ros.conversions.stamps import stamp_to_s
 from uav_corridor.ros.testing import node_parameters
-from uav_corridor.vision.camera import CameraInfoError
 
 
 class Listener:

@@ -11,10 +11,10 @@ import pytest
 import yaml
 
 from uav_corridor.nodes import NODES
-from uav_corridor.paths import config_file
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.util.config import defaults, flatten, is_config, param_meta
 from uav_corridor.util.net import free_port
+from uav_corridor.util.paths import config_file
 
 
 def _described_fields(config_cls: type, prefix: str = ""):

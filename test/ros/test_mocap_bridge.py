@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 from geometry_msgs.msg import PoseStamped
 
-from uav_corridor.paths import config_file
 from uav_corridor.ros import qos
 from uav_corridor.ros.mocap_bridge import MocapBridge
 from uav_corridor.ros.testing import node_parameters, spin_for
+from uav_corridor.util.paths import config_file
 
 
 def vicon_datagram(frame: int, objects: list[tuple[str, tuple[float, ...]]]) -> bytes:

@@ -15,9 +15,10 @@ from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
-from uav_corridor.estimation.types import StateEstimate
+from uav_corridor.common.measurements import StateEstimate
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import estimate_to_odometry, joy_to_command
+from uav_corridor.ros.conversions.command import joy_to_command
+from uav_corridor.ros.conversions.odometry import estimate_to_odometry
 from uav_corridor.ros.position_controller import PositionControllerNode, resolve_vehicle
 from uav_corridor.ros.testing import node_parameters
 
@@ -142,27 +143,10 @@ def test_timing_on_diagnostics(h: Harness) -> None:
 
 
 def test_platform_preset_sets_mass_and_thrust(ros_context: Any) -> None:
+    from uav_corridor.common.platform import load_platform
     from uav_corridor.ros.position_controller import PositionControllerConfig
-    from uav_corridor.sim.platform import load_platform
 
     cfg = resolve_vehicle(PositionControllerConfig(platform="micro_hexa"))
     preset = load_platform("micro_hexa")
     assert cfg.vehicle.mass_kg == preset.mass_kg
     assert cfg.vehicle.max_thrust_n == pytest.approx(preset.max_thrust_n)
-
-
-def test_fast_odometry_conversion_matches_the_reference_one() -> None:
-    from scipy.spatial.transform import Rotation
-
-    from uav_corridor.ros.conversions import odometry_to_estimate, odometry_to_state_tuple
-
-    rng = np.random.default_rng(3)
-    for _ in range(50):
-        est = StateEstimate(2.5, rng.normal(size=3), rng.normal(size=3),
-                            Rotation.random(random_state=rng).as_quat(), np.eye(3), np.eye(3))
-        msg = estimate_to_odometry(est, "world", "base_link")
-        ref = odometry_to_estimate(msg)
-        stamp, pos, vel, quat = odometry_to_state_tuple(msg)
-        assert stamp == ref.stamp_s
-        assert np.allclose(pos, ref.position_m) and np.allclose(vel, ref.velocity_m_s)
-        assert np.allclose(quat, ref.orientation_xyzw)

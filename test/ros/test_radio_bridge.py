@@ -12,15 +12,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
-from uav_corridor.control.command import AttitudeThrustCommand
-from uav_corridor.paths import DataNotFoundError, require_shared_data
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols import mavlink as ml
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import command_to_joy
+from uav_corridor.ros.conversions.command import command_to_joy
 from uav_corridor.ros.radio_bridge import RadioBridge
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 
 CMD = AttitudeThrustCommand(0.0, 0.15, -0.1, 0.5, 0.62, True)
 

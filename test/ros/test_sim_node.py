@@ -17,13 +17,13 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 from std_srvs.srv import Trigger
 
-from uav_corridor.control.command import AttitudeThrustCommand
-from uav_corridor.paths import config_file
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.sim_node import SimNode
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.util.paths import config_file
 
 #: the Vicon object stream as a numpy record: header, one item header, one object
 VICON_RECORD = np.dtype([("frame", "<u4"), ("items", "u1"), ("item_id", "u1"),
@@ -83,7 +83,8 @@ def drain(sock: socket.socket) -> list[bytes]:
 
 
 def test_ground_truth_and_contact_conversions() -> None:
-    from uav_corridor.ros.conversions import contact_to_point, ground_truth_to_odometry
+    from uav_corridor.ros.conversions.odometry import ground_truth_to_odometry
+    from uav_corridor.ros.conversions.sim import contact_to_point
     from uav_corridor.sim.types import ContactEvent, GroundTruth
 
     facing_north = tuple(Rotation.from_euler("z", np.pi / 2).as_quat())

@@ -14,17 +14,14 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Joy
 
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.estimation import trajectories as tr
 from uav_corridor.estimation.evaluate import velocity_rms
-from uav_corridor.estimation.types import PoseMeasurement
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import (
-    command_to_joy,
-    measurement_to_pose,
-    odometry_to_estimate,
-    s_to_stamp,
-    stamp_to_s,
-)
+from uav_corridor.ros.conversions.command import command_to_joy
+from uav_corridor.ros.conversions.odometry import odometry_to_estimate
+from uav_corridor.ros.conversions.pose import measurement_to_pose
+from uav_corridor.ros.conversions.stamps import s_to_stamp, stamp_to_s
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.ros.velocity_observer import VelocityObserver
 
@@ -257,9 +254,9 @@ def test_real_flight_replayed_through_bridge_and_observer(
     import rclpy
 
     from uav_corridor.estimation import euroc
-    from uav_corridor.estimation.replay import ViconReplayer
-    from uav_corridor.paths import DataNotFoundError
     from uav_corridor.ros.mocap_bridge import MocapBridge
+    from uav_corridor.tools.replay_mocap import ViconReplayer
+    from uav_corridor.util.paths import DataNotFoundError
 
     try:
         folder = euroc.sequence_dir()
@@ -316,10 +313,10 @@ def test_with_sim_node_against_its_ground_truth(
     import rclpy
     from rclpy.parameter import Parameter
 
+    from uav_corridor.common.platform import load_platform
     from uav_corridor.control.radio import DsmEncoder
     from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS, DsmFormat
     from uav_corridor.protocols.rc import StickMapping
-    from uav_corridor.sim.platform import load_platform
     from uav_corridor.util.net import free_udp_port
 
     platform = load_platform("micro_quad")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -12,18 +13,25 @@ import pytest
 from geometry_msgs.msg import PointStamped, PoseStamped, QuaternionStamped, Vector3Stamped
 from rclpy.node import Node
 from scipy.spatial.transform import Rotation
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from uav_corridor.camera.synthetic_sequence import SequenceFrame, image_digest, write_sequence
-from uav_corridor.paths import config_file
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.camera_node import CameraNode
-from uav_corridor.ros.conversions import image_to_array, msg_to_rotation
+from uav_corridor.ros.conversions.image import image_to_array
+from uav_corridor.ros.conversions.vision import (
+    cloud_to_segments,
+    quaternion_to_rotation,
+    segments_to_cloud,
+)
 from uav_corridor.ros.corridor_pose_node import CorridorPoseNode
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.ros.vanishing_point_node import VanishingPointNode
-from uav_corridor.vision import CameraModel, CorridorEstimator
+from uav_corridor.ros.vision_scaffold import failure_counter
+from uav_corridor.util.paths import config_file
+from uav_corridor.vision import CorridorEstimator, FailureReason, SegmentSet
 from uav_corridor.vision.synthetic import R_C_FROM_K_LEVEL
 from uav_corridor.vision.validation import Case
 
@@ -58,7 +66,8 @@ class Recorder:
                 ("offset", Vector3Stamped, topics.CORRIDOR_OFFSET),
                 ("rotation", QuaternionStamped, topics.ROTATION),
                 ("vp", PointStamped, topics.VANISHING_POINT),
-                ("segments", MarkerArray, topics.SEGMENTS),
+                ("segments", PointCloud2, topics.SEGMENTS),
+                ("markers", MarkerArray, topics.SEGMENT_MARKERS),
                 ("lines", MarkerArray, topics.PRINCIPAL_LINES),
                 ("debug", Image, topics.DEBUG_IMAGE)):
             self.msgs[name] = []
@@ -75,7 +84,7 @@ class Recorder:
         return next((f for f in frames if f.digest == digest), None)
 
     def matched(self, name: str, frames: list[SequenceFrame]) -> list[tuple[Any, SequenceFrame]]:
-        header = (lambda m: m.markers[0].header) if name in ("segments", "lines") else \
+        header = (lambda m: m.markers[0].header) if name in ("markers", "lines") else \
             (lambda m: m.header)
         pairs = [(m, self.frame_of(header(m), frames)) for m in list(self.msgs[name])]
         return [(m, f) for m, f in pairs if f is not None]
@@ -121,7 +130,8 @@ def test_graph_matches_truth_and_the_library(
         assert offset.vector.z == pytest.approx(direct.vertical, abs=1e-6)
     for rotation, frame in recorder.matched("rotation", frames):
         assert rotation.header.frame_id == "camera_optical_frame"
-        assert rotation_error_rad(msg_to_rotation(rotation), frame.rotation) < ROTATION_TOL_RAD
+        assert rotation_error_rad(quaternion_to_rotation(rotation),
+                                  frame.rotation) < ROTATION_TOL_RAD
     for vp, frame in recorder.matched("vp", frames):
         assert math.dist((vp.point.x, vp.point.y), frame.vanishing_point) < 2.0  # px
     for pose, frame in recorder.matched("pose", frames):
@@ -130,10 +140,15 @@ def test_graph_matches_truth_and_the_library(
                                                 abs=OFFSET_TOL)
         r_k_from_c = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
         assert rotation_error_rad(r_k_from_c.T, frame.rotation) < ROTATION_TOL_RAD
-    segments, frame = recorder.matched("segments", frames)[0]
-    assert [m.ns for m in segments.markers] == ["vertical", "horizontal", "diagonal"]
-    assert all(p.z == 1.0 for m in segments.markers for p in m.points)
-    assert sum(len(m.points) for m in segments.markers) >= 16
+    cloud, frame = recorder.matched("segments", frames)[0]
+    segments = cloud_to_segments(cloud)
+    first = estimator.estimate_rotation(cv_image(frame))  # stage 1's data, exactly
+    np.testing.assert_array_equal(segments.lines_px, first.segments)
+    np.testing.assert_array_equal(segments.support, first.support)
+    np.testing.assert_array_equal(segments.labels, first.labels)
+    markers = recorder.matched("markers", frames)[0][0]  # display form: someone subscribed
+    assert [m.ns for m in markers.markers] == ["vertical", "horizontal", "diagonal"]
+    assert sum(len(m.points) for m in markers.markers) == 2 * len(segments)
     lines = recorder.matched("lines", frames)[0][0]
     assert sum(m.action == m.ADD for m in lines.markers) >= 3
     assert spin_until(lambda: recorder.msgs["debug"], 10)
@@ -243,7 +258,7 @@ def test_vanishing_point_node_waits_for_camera_info_then_uses_it(
     assert spin_until(lambda: image_pub.publish(good) or
                       counters["waiting for camera_info"] >= 2, 20)
     assert counters["processed"] == 0
-    from uav_corridor.ros.conversions import model_to_camera_info
+    from uav_corridor.ros.conversions.image import model_to_camera_info
 
     info = model_to_camera_info(CameraModel.load(config_file("camera.yaml")),
                                 good.header.stamp, "camera_optical_frame")
@@ -254,35 +269,35 @@ def test_vanishing_point_node_waits_for_camera_info_then_uses_it(
 
 def test_corridor_pose_node_counts_and_skips_bad_inputs(
         ros_context: Any, executor: Any, spin_until: Callable[..., bool]) -> None:
-    from visualization_msgs.msg import Marker
-
     node = CorridorPoseNode(context=ros_context, parameter_overrides=node_parameters(
         "corridor_pose_node"))
     executor.add_node(node)
     source = Node("bad_vision", context=ros_context)
     executor.add_node(source)
     pubs = {name: source.create_publisher(t, topic, qos.STATE) for name, t, topic in (
-        ("segments", MarkerArray, topics.SEGMENTS), ("vp", PointStamped, topics.VANISHING_POINT),
+        ("segments", PointCloud2, topics.SEGMENTS), ("vp", PointStamped, topics.VANISHING_POINT),
         ("rotation", QuaternionStamped, topics.ROTATION))}
     counters = node.diagnostics.health.counters
     sent = []
 
     level = Rotation.from_matrix(R_C_FROM_K_LEVEL).as_quat()  # looking down the corridor
 
-    def frame(sec: int, ns: str = "diagonal", quat: Any = level) -> None:
-        marker = Marker(ns=ns, type=Marker.LINE_LIST)
-        marker.header.stamp.sec = sec
+    def frame(sec: int, bad_layout: bool = False, quat: Any = level) -> None:
         vp, rot = PointStamped(), QuaternionStamped()
         vp.header.stamp.sec = rot.header.stamp.sec = sec
+        cloud = segments_to_cloud(SegmentSet(np.zeros((0, 4)), np.zeros(0, np.int8),
+                                             np.zeros(0, np.int8)), vp.header)
+        if bad_layout:
+            cloud.point_step = 33
         q = rot.quaternion
         q.x, q.y, q.z, q.w = (float(v) for v in quat)
-        pubs["segments"].publish(MarkerArray(markers=[marker]))
+        pubs["segments"].publish(cloud)
         pubs["vp"].publish(vp)
         pubs["rotation"].publish(rot)
         sent.append(sec)
 
     assert spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 20)
-    frame(1, ns="unknown")
+    frame(1, bad_layout=True)
     frame(2, quat=(0.0, 0.0, 0.0, 0.0))
     assert spin_until(lambda: counters["bad input"] >= 2, 20)
     frame(3)  # well formed but empty: the library reports no estimate, nothing is published
@@ -292,3 +307,35 @@ def test_corridor_pose_node_counts_and_skips_bad_inputs(
     frame(5)  # the node is still up and pairing
     assert spin_until(lambda: counters["paired"] == 5, 20)
     assert counters["processed"] == 0
+
+
+def test_a_frozen_camera_behind_a_live_encoder_gives_no_output(
+        ros_context: Any, executor: Any, spin_until: Callable[..., bool],
+        sequence: tuple[Path, list[SequenceFrame]]) -> None:
+    """R8: the same picture, re-sent on time, stops the vision after the frames-and-seconds
+    thresholds and is counted as "frozen"; a changing picture resumes it at once."""
+    node, image_pub, _ = vanishing_point_with_source(
+        ros_context, executor, frozen__max_unchanged_frames=5, frozen__min_unchanged_s=0.2)
+    listener = Node("vp_listener", context=ros_context)
+    executor.add_node(listener)
+    vps: list[PointStamped] = []
+    listener.create_subscription(PointStamped, topics.VANISHING_POINT, vps.append, qos.STATE)
+    counters = node.diagnostics.health.counters
+    frames = [cv_image(f) for f in sequence[1]]
+    stamp = iter(range(10**6))
+
+    def send(image: np.ndarray) -> None:
+        t = next(stamp) * 0.1  # 10 Hz on the frames' own clock
+        msg = image_msg("bgr8", 320, 240, image.tobytes(), 960, sec=int(t))
+        msg.header.stamp.nanosec = round((t % 1) * 1e9)
+        image_pub.publish(msg)
+
+    frozen = failure_counter(FailureReason.FROZEN)
+    assert spin_until(lambda: send(frames[0]) or counters[frozen] >= 3, 30)
+    assert node.status_problem(0.0) == "camera frozen"
+    processed, published = counters["processed"], len(vps)
+    assert processed <= 6 and published <= 6  # 5 repeats pass, then nothing is estimated
+    live = itertools.cycle(frames[1:3])  # a changing picture again
+    assert spin_until(lambda: send(next(live)) or counters["processed"] >= processed + 3, 30)
+    assert node.status_problem(0.0) is None
+    assert spin_until(lambda: len(vps) > published, 10)

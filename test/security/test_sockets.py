@@ -25,8 +25,8 @@ import pytest
 import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
-from uav_corridor.paths import config_file
 from uav_corridor.ros.testing import node_parameters
+from uav_corridor.util.paths import config_file
 
 PACKAGE = Path(__file__).resolve().parents[2] / "uav_corridor"
 OUTSIDER = "127.0.0.2"  # a sender that is not on any default allow-list
@@ -53,11 +53,11 @@ AUDITED = {
     ("camera/mjpeg.py", "_Server"): "video link HTTP server, MjpegServer host 127.0.0.1",
     ("control/link.py", "__init__"): "radio_bridge UDP link: udpout connect()ed to the peer; "
                                      "udpin bound as given, answering its first host only",
-    ("estimation/replay.py", "run"): "replay-mocap sender, never bound explicitly (tool)",
-    ("estimation/bench.py", "_send"): "benchmark sender to loopback, never bound (tool)",
-    ("control/bench.py", "bench_latency"): "benchmark receiver bound to 127.0.0.1",
-    ("sim/bench.py", "__init__"): "benchmark radio sender to loopback (tool)",
-    ("sim/bench.py", "run"): "benchmark Vicon sink bound to 127.0.0.1",
+    ("tools/replay_mocap.py", "run"): "replay-mocap sender, never bound explicitly (tool)",
+    ("tools/bench/estimation.py", "_send"): "benchmark sender to loopback, never bound (tool)",
+    ("tools/bench/control.py", "bench_latency"): "benchmark receiver bound to 127.0.0.1",
+    ("tools/bench/sim.py", "__init__"): "benchmark radio sender to loopback (tool)",
+    ("tools/bench/sim.py", "run"): "benchmark Vicon sink bound to 127.0.0.1",
     ("faults/udp_proxy.py", "__init__"): "fault proxy link (test tool): both sockets bound to "
                                          "127.0.0.1, the target socket connect()ed",
     ("faults/mjpeg_relay.py", "_run"): "fault relay's client of the sim's video link (tool)",

@@ -61,7 +61,7 @@ class Transmitter:
 
     def send(self, roll: float = 0.0, pitch: float = 0.0, yaw_rate: float = 0.0,
              thrust: float = 0.0, armed: bool = True) -> None:
-        from uav_corridor.control.command import AttitudeThrustCommand
+        from uav_corridor.common.command import AttitudeThrustCommand
 
         us = self.sticks.command_to_us(AttitudeThrustCommand(0.0, roll, pitch, yaw_rate,
                                                              thrust, armed))

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.sim.camera import (
     CameraError,
     CameraLink,
@@ -23,7 +24,6 @@ from uav_corridor.sim.camera import (
 )
 from uav_corridor.sim.config import CameraConfig
 from uav_corridor.sim.world import DecorConfig, RoomConfig, build_world_spec
-from uav_corridor.vision.camera import CameraModel
 
 CORRIDOR = CorridorGeometry()
 PLAIN = DecorConfig(tile_size_m=0, door_spacing_m=0, light_spacing_m=0, baseboard_height_m=0)

@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import pytest
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.platform import load_platform
 from uav_corridor.sim.fastmath import quat_from_euler_zyx
 from uav_corridor.sim.flight_controller import FlightController, FlightControllerConfig
 from uav_corridor.sim.mixer import Mixer, rotor_layout
-from uav_corridor.sim.platform import load_platform
 from uav_corridor.sim.radio import RadioCommand
 
 LEVEL = (0.0, 0.0, 0.0, 1.0)

@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.paths import DataNotFoundError, require_shared_data
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.mavlink_vehicle import (
     MavlinkVehicle,
@@ -20,6 +19,7 @@ from uav_corridor.sim.mavlink_vehicle import (
     enu_flu_from_ned_frd,
     ned_frd_from_enu_flu,
 )
+from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 
 GCS = ("127.0.0.1", 14550)
 STICKS = StickMapping()

@@ -13,8 +13,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
+from uav_corridor.common.platform import GRAVITY_M_S2
 from uav_corridor.sim.config import RadioConfig, SimConfig
-from uav_corridor.sim.platform import GRAVITY_M_S2
 from uav_corridor.sim.simulation import Pacer, Simulation
 from uav_corridor.sim.types import GroundTruth
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.sim.world import (
     Box,
     DecorConfig,

@@ -6,8 +6,9 @@ from functools import cache
 
 import pytest
 
-from uav_corridor.paths import config_file
-from uav_corridor.vision import CameraModel, CorridorEstimator
+from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.util.paths import config_file
+from uav_corridor.vision import CorridorEstimator
 from uav_corridor.vision.synthetic import SyntheticFrame, render_corridor
 
 

@@ -7,14 +7,16 @@ import math
 import numpy as np
 import pytest
 
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision import (
-    CameraModel,
     CorridorEstimator,
     EstimatorParams,
+    FailureReason,
     InvalidImageError,
     InvalidSegmentsError,
     Quadrant,
     SegmentClass,
+    SegmentSet,
 )
 from uav_corridor.vision.synthetic import render_corridor
 from uav_corridor.vision.validation import rotation_error_deg
@@ -49,20 +51,19 @@ def test_estimate_is_the_two_stages_composed(render, estimator: CorridorEstimato
     frame = render(0.3, -0.2, 0.0, 0.05, 0.1)
     whole = estimator.estimate(frame.image)
     first = estimator.estimate_rotation(frame.image)
-    second = estimator.estimate_pose(first.segments, first.labels, first.vanishing_point,
-                                     first.rotation)
+    second = estimator.estimate_pose(first.segment_set, first.vanishing_point, first.rotation)
     assert first.ok and second.ok
     assert np.array_equal(whole.rotation, first.rotation)
     assert whole.vanishing_point == first.vanishing_point
     assert (second.lateral, second.vertical) == (whole.lateral, whole.vertical)
     assert np.array_equal(second.support, first.support)
     assert second.inliers == first.inliers
-    # what a node message carries: z = 1 plane end points (float64 round trip) and labels
-    points = estimator.camera.normalise(first.segments.reshape(-1, 2))
-    segments = estimator.camera.denormalise(points).reshape(-1, 4)
-    again = estimator.estimate_pose(segments, first.labels.astype(np.int64),
-                                    first.vanishing_point, first.rotation.copy())
-    assert again.lateral == pytest.approx(whole.lateral, abs=1e-9)
+    assert second.residuals_rad == pytest.approx(first.residuals_rad, rel=1e-12)
+    # stage 2 uses stage 1's support as given: without it, nothing supports the corridor
+    unsupported = SegmentSet(first.segments, first.labels,
+                             np.full(first.n_segments, -1, np.int8))
+    blind = estimator.estimate_pose(unsupported, first.vanishing_point, first.rotation)
+    assert not blind.ok and blind.reason is FailureReason.NO_PRINCIPAL_LINE
 
 
 def test_results_are_deterministic(render, camera: CameraModel) -> None:
@@ -136,7 +137,8 @@ def _noise(seed: int, blur: float) -> np.ndarray:
 def test_images_without_a_corridor_are_not_ok(estimator: CorridorEstimator, make,
                                               reason: str) -> None:
     result = estimator.estimate(make())
-    assert not result.ok and result.reason.startswith(reason)
+    assert not result.ok and result.reason is FailureReason(reason)
+    assert result.failure.startswith(reason) and result.detail
     assert result.lateral is None and result.principal_lines == (None,) * 4
 
 
@@ -148,7 +150,8 @@ def test_many_noise_images_never_give_a_pose(estimator: CorridorEstimator) -> No
 def test_tiny_image_is_reported_not_raised() -> None:
     est = CorridorEstimator(CameraModel(20.0, 20.0, 9.5, 9.5, 20, 20))
     result = est.estimate(np.zeros((20, 20), np.uint8))
-    assert not result.ok and "too small" in result.reason
+    assert not result.ok and result.reason is FailureReason.IMAGE_TOO_SMALL
+    assert result.failure == "image too small (20x20, min side 32 px)"
 
 
 @pytest.mark.parametrize("bad", [
@@ -171,21 +174,29 @@ def test_estimator_rejects_bad_params_and_camera(camera: CameraModel) -> None:
 
 def test_estimate_pose_input_checks(render, estimator: CorridorEstimator) -> None:
     first = estimator.estimate_rotation(render().image)
-    seg, lab, vp, rot = first.segments, first.labels, first.vanishing_point, first.rotation
-    with pytest.raises(InvalidSegmentsError, match=r"\(N, 4\)"):
-        estimator.estimate_pose(seg[:, :3], lab, vp, rot)
+    seg, lab, sup = first.segments, first.labels, first.support
+    vp, rot = first.vanishing_point, first.rotation
+    sets = first.segment_set
+    with pytest.raises(InvalidSegmentsError, match=r"must be \(N, 4\)"):
+        SegmentSet(seg[:, :3], lab, sup)
+    with pytest.raises(InvalidSegmentsError, match="SegmentSet"):
+        estimator.estimate_pose(seg, vp, rot)
     with pytest.raises(InvalidSegmentsError, match="non-finite"):
-        estimator.estimate_pose(np.where(seg > 100, np.nan, seg), lab, vp, rot)
-    with pytest.raises(InvalidSegmentsError, match="labels must have shape"):
-        estimator.estimate_pose(seg, lab[:-1], vp, rot)
-    with pytest.raises(InvalidSegmentsError, match="SegmentClass"):
-        estimator.estimate_pose(seg, lab + 5, vp, rot)
+        estimator.estimate_pose(SegmentSet(np.where(seg > 100, np.nan, seg), lab, sup), vp,
+                                rot)
+    with pytest.raises(InvalidSegmentsError, match="must be"):
+        SegmentSet(seg, lab[:-1], sup)
+    with pytest.raises(InvalidSegmentsError, match=r"labels must be integers in 0\.\.2"):
+        estimator.estimate_pose(SegmentSet(seg, lab + 5, sup), vp, rot)
+    with pytest.raises(InvalidSegmentsError, match=r"support must be integers in -1\.\.2"):
+        estimator.estimate_pose(SegmentSet(seg, lab, sup + 3), vp, rot)
     with pytest.raises(InvalidSegmentsError, match="proper rotation"):
-        estimator.estimate_pose(seg, lab, vp, rot * 2.0)
+        estimator.estimate_pose(sets, vp, rot * 2.0)
     with pytest.raises(InvalidSegmentsError, match="proper rotation"):
-        estimator.estimate_pose(seg, lab, vp, -rot)
-    no_vp = estimator.estimate_pose(seg, lab, None, rot)
-    assert not no_vp.ok and no_vp.reason == "no finite VP"
-    assert estimator.estimate_pose(seg, lab, vp, None).reason == "no rotation"
-    empty = estimator.estimate_pose(np.zeros((0, 4)), np.zeros(0, np.int8), vp, rot)
-    assert not empty.ok and "no principal line" in empty.reason
+        estimator.estimate_pose(sets, vp, -rot)
+    no_vp = estimator.estimate_pose(sets, None, rot)
+    assert not no_vp.ok and no_vp.reason is FailureReason.NO_FINITE_VP
+    assert estimator.estimate_pose(sets, vp, None).reason is FailureReason.NO_ROTATION
+    empty = estimator.estimate_pose(SegmentSet(np.zeros((0, 4)), np.zeros(0, np.int8),
+                                               np.zeros(0, np.int8)), vp, rot)
+    assert not empty.ok and empty.reason is FailureReason.NO_PRINCIPAL_LINE

@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.vision import CameraModel, CorridorEstimator, SegmentClass
+from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.vision import CorridorEstimator, SegmentClass, SegmentSet
 
 FUZZ = settings(max_examples=120, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -47,8 +48,8 @@ def _make(d: dict) -> tuple[np.ndarray, CameraModel]:
 def test_any_drawing_gives_a_result(d: dict) -> None:
     image, camera = _make(d)
     result = CorridorEstimator(camera).estimate(image)
-    assert isinstance(result.ok, bool) and isinstance(result.reason, str)
-    assert result.ok == (result.reason == "")
+    assert isinstance(result.ok, bool)
+    assert result.ok == (result.reason is None) == (result.failure == "")
     if result.rotation is not None:
         assert np.allclose(result.rotation.T @ result.rotation, np.eye(3), atol=1e-9)
     if result.ok:
@@ -66,9 +67,11 @@ def test_any_finite_segments_give_a_pose_result(n: int, seed: int, scale: float,
     if degenerate and n:
         segments[: n // 2, 2:] = segments[: n // 2, :2]         # zero-length segments
     labels = rng.integers(0, 3, n).astype(np.int8)
+    support = rng.integers(-1, 3, n).astype(np.int8)
     rotation = Rotation.random(random_state=seed).as_matrix()
     camera = CameraModel(200.0, 200.0, 159.5, 119.5, 320, 240)
-    result = CorridorEstimator(camera).estimate_pose(segments, labels, (160.0, 120.0), rotation)
-    assert result.ok == (result.reason == "")
+    result = CorridorEstimator(camera).estimate_pose(SegmentSet(segments, labels, support),
+                                                     (160.0, 120.0), rotation)
+    assert result.ok == (result.reason is None)
     assert result.support.shape == (n,)
     assert set(np.unique(labels)) <= {c.value for c in SegmentClass}

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from uav_corridor.vision import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.synthetic import (
     NOISE_LEVELS,
     R_C_FROM_K_LEVEL,

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.paths import DataNotFoundError, require_shared_data
-from uav_corridor.vision import CameraModel
+from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 from uav_corridor.vision.report import FULL_ENVELOPE
 from uav_corridor.vision.validation import (
     Case,

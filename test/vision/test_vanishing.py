@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.vision import Axis, CameraModel, ClassifyParams, RansacParams
+from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.vision import Axis, ClassifyParams, FailureReason, RansacParams
 from uav_corridor.vision.classify import classify
 from uav_corridor.vision.synthetic import rotation_from_attitude
 from uav_corridor.vision.validation import rotation_error_deg
@@ -82,7 +83,7 @@ def test_manhattan_frame_is_recovered_whatever_the_attitude(roll: float, pitch: 
                                                             yaw: float) -> None:
     truth = rotation_from_attitude(*np.radians([roll, pitch, yaw]))
     result = fit(scene_segments(truth, (25, 15, 20), seed=abs(int(roll * 7 + pitch * 3 + yaw))))
-    assert result.rotation is not None and result.reason == ""
+    assert result.rotation is not None and result.reason is None
     assert rotation_error_deg(result.rotation, truth) < 0.3
     assert np.isclose(np.linalg.det(result.rotation), 1.0)
     assert result.inliers[Axis.AHEAD] >= 20 and result.inliers[Axis.UP] >= 15
@@ -108,13 +109,14 @@ def test_no_lines_ahead_means_no_finite_vp() -> None:
     truth = rotation_from_attitude(0.0, 0.0, 0.0)
     result = fit(scene_segments(truth, (0, 20, 20), seed=6))
     assert result.rotation is not None
-    assert result.reason.startswith("no finite VP")
+    assert result.reason is FailureReason.NO_FINITE_VP and "converge ahead" in result.detail
 
 
 def test_parallel_segments_are_degenerate() -> None:
     truth = rotation_from_attitude(0.0, 0.0, 0.0)
     result = fit(scene_segments(truth, (0, 0, 30), seed=7))
-    assert result.rotation is None and "degenerate" in result.reason
+    assert result.rotation is None
+    assert result.reason in (FailureReason.NO_HYPOTHESIS, FailureReason.DEGENERATE_GEOMETRY)
 
 
 def test_random_segments_have_no_manhattan_frame() -> None:
@@ -123,7 +125,7 @@ def test_random_segments_have_no_manhattan_frame() -> None:
     a = rng.uniform(0, math.pi, 60)
     lines = np.hstack((p, p + 30 * np.column_stack((np.cos(a), np.sin(a)))))
     result = fit(lines)
-    assert result.rotation is None and result.reason.startswith("no Manhattan frame")
+    assert result.rotation is None and result.reason is FailureReason.NO_MANHATTAN_FRAME
 
 
 def test_same_seed_same_frame_and_seed_changes_sampling() -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uav_corridor.paths import PACKAGE, share_dir
-from uav_corridor.vision.camera import CameraInfoError, CameraModel
+from uav_corridor.common.camera_model import CameraInfoError, CameraModel
+from uav_corridor.util.paths import PACKAGE, share_dir
 
 PACKAGE_SCHEME = "package://"
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.config import param
-from uav_corridor.vision.camera import CameraModel
 
 ENCODINGS = ("bgr8", "mono8")
 

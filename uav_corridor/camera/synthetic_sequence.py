@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.synthetic import CorridorScene, render_corridor
 from uav_corridor.vision.validation import Case
 

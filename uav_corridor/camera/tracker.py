@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.config import param
-from uav_corridor.vision.camera import CameraModel
 
 
 @dataclass(frozen=True)

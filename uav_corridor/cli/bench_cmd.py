@@ -10,21 +10,21 @@ import argparse
 import importlib
 
 BENCHES: dict[str, tuple[str, str]] = {
-    "estimation": ("uav_corridor.estimation.bench",
+    "estimation": ("uav_corridor.tools.bench.estimation",
                    "mocap datagram -> odometry: processing, end-to-end latency, accuracy"),
-    "graph": ("uav_corridor.ros.bench_graph",
+    "graph": ("uav_corridor.tools.bench.graph",
               "vision graph as 3 processes: image stamp -> pose latency at 30/60 Hz"),
-    "control": ("uav_corridor.control.bench",
+    "control": ("uav_corridor.tools.bench.control",
                 "controller tick, 200 Hz timer jitter, odometry -> radio frame latency"),
-    "bag": ("uav_corridor.bag.bench",
+    "bag": ("uav_corridor.tools.bench.bag",
             "record 30 Hz images + 100 Hz poses, replay timing at rate 1, rate-0 replay speed"),
-    "sim": ("uav_corridor.sim.bench",
+    "sim": ("uav_corridor.tools.bench.sim",
             "physics and simulator step times, real-time factor with/without the camera"),
-    "vision": ("uav_corridor.vision.bench",
+    "vision": ("uav_corridor.tools.bench.vision",
                "corridor vision per frame vs line detection alone (320x240, 640x480)"),
-    "fuzz": ("uav_corridor.util.fuzz_bench",
+    "fuzz": ("uav_corridor.tools.bench.fuzz",
              "every parser of outside data under N fuzz cases: counts, failures, slowest"),
-    "soak": ("uav_corridor.mission.soak",
+    "soak": ("uav_corridor.tools.flights.soak",
              "10 min (sim) of corridor passes: memory growth, queues, rates, bag complete"),
 }
 

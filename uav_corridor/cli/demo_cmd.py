@@ -15,9 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-from uav_corridor.cli.main import CliError
 from uav_corridor.mission.demo import VEHICLES, DemoOptions, corridor_of, demo_graph
-from uav_corridor.paths import config_dir
+from uav_corridor.tools.errors import UsageError
+from uav_corridor.util.paths import config_dir
 
 GRAPH = "corridor_flight"
 #: how long to wait for the nodes to come up and the mission to start, wall clock
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from uav_corridor.graph.spec import GraphFileError, load_graph
 
     if args.speed <= 0 or args.duration <= 0:
-        raise CliError("--speed and --duration must be positive")
+        raise UsageError("--speed and --duration must be positive")
     options = DemoOptions(args.vehicle, args.platform, args.radio, args.speed,
                           args.headless_fast, args.duration, args.corridor_length, args.hover,
                           args.free_ports, args.camera_rate)
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         base = load_graph(config_dir() / "graphs" / f"{GRAPH}.yaml", config_dir())
         spec = demo_graph(base, options, out_dir)
     except (GraphFileError, ValueError, OSError) as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
     corridor = corridor_of(base, options.corridor_length_m)
     print(f"demo: {args.vehicle} ({options.platform or VEHICLES[args.vehicle][1]}), radio "
           f"{args.radio}, corridor {corridor.length_m:g} m at {args.speed:g} m/s; output in "

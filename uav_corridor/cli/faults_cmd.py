@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from uav_corridor.cli.main import CliError
+from uav_corridor.tools.errors import UsageError
 
 if TYPE_CHECKING:
     from uav_corridor.faults.scenarios import Scenario
@@ -59,16 +59,16 @@ def run(args: argparse.Namespace) -> int:
         try:
             steps = load_script(args.script.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError) as exc:
-            raise CliError(f"cannot read {args.script}: {exc}") from None
+            raise UsageError(f"cannot read {args.script}: {exc}") from None
         except FaultScriptError as exc:
-            raise CliError(f"{args.script}: {exc}") from None
+            raise UsageError(f"{args.script}: {exc}") from None
         restart = tuple((s.node, "on-failure") for s in steps if s.is_kill)
         scenarios = [Scenario(args.name, f"script {args.script}", "no collision", steps,
                               restart=restart)]
     else:
         unknown = sorted(set(args.scenarios) - set(SCENARIOS))
         if unknown:
-            raise CliError(f"unknown scenarios {unknown} (one of {sorted(SCENARIOS)})")
+            raise UsageError(f"unknown scenarios {unknown} (one of {sorted(SCENARIOS)})")
         scenarios = [SCENARIOS[n] for n in (args.scenarios or SCENARIOS)]
     stamp = time.strftime("%Y%m%d-%H%M%S")
     failed = 0
@@ -80,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
 
 def fly(scenario: Scenario, out_dir: Path, args: argparse.Namespace) -> bool:
     """One flight, judged; prints the checks, writes them into faults.json."""
-    from uav_corridor.faults.evidence import read_evidence
-    from uav_corridor.faults.flight import FaultFlight, FlightOptions
-    from uav_corridor.faults.outcomes import evaluate
+    from uav_corridor.tools.flights.evidence import read_evidence
+    from uav_corridor.tools.flights.faults import FaultFlight, FlightOptions
+    from uav_corridor.tools.flights.outcomes import evaluate
 
     options = FlightOptions(vehicle=args.vehicle, radio=args.radio,
                             wall_limit_s=args.wall_limit)

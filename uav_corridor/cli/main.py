@@ -12,6 +12,8 @@ import importlib
 import sys
 from dataclasses import dataclass
 
+from uav_corridor.tools.errors import UsageError
+
 
 @dataclass(frozen=True)
 class Command:
@@ -32,18 +34,15 @@ COMMANDS: tuple[Command, ...] = (
     Command("params", "uav_corridor.cli.params_cmd",
             "a node's parameters with descriptions (--write regenerates its config YAML)"),
     Command("bench", "uav_corridor.cli.bench_cmd", "benchmarks that print figures"),
-    Command("estimate", "uav_corridor.vision.cli",
+    Command("estimate", "uav_corridor.cli.vision_cmd",
             "corridor rotation and offsets of images or a bag's image topic"),
-    Command("validate", "uav_corridor.vision.cli",
+    Command("validate", "uav_corridor.cli.vision_cmd",
             "vision accuracy: synthetic sweeps (markdown, plots) or York Urban scores"),
-    Command("bag", "uav_corridor.bag.cli", "record, play and inspect MCAP bags (like ros2 bag)"),
+    Command("bag", "uav_corridor.cli.bag_cmd",
+            "record, play and inspect MCAP bags (like ros2 bag)"),
     Command("replay-mocap", "uav_corridor.cli.replay_mocap_cmd",
             "play recorded Vicon poses (EuRoC CSV) as a live Vicon UDP stream"),
 )
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit code 2."""
 
 
 def _command_name(argv: list[str]) -> str | None:
@@ -80,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         code = args._run(args)
-    except CliError as exc:
+    except UsageError as exc:
         print(f"uav-corridor {args.command}: error: {exc}", file=sys.stderr)
         code = 2
     except KeyboardInterrupt:

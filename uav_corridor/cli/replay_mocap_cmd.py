@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from uav_corridor.cli.main import CliError
+from uav_corridor.tools.errors import UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,18 +32,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from uav_corridor.estimation.euroc import EurocFormatError, load_vicon
-    from uav_corridor.estimation.replay import ReplayConfig, ViconReplayer
     from uav_corridor.protocols.vicon import ViconPacketError
+    from uav_corridor.tools.replay_mocap import ReplayConfig, ViconReplayer
 
     if not 1 <= args.port <= 65535:
-        raise CliError(f"--port {args.port} is not a UDP port")
+        raise UsageError(f"--port {args.port} is not a UDP port")
     try:
         series = load_vicon(args.csv).slice_s(args.start, args.duration)
         config = ReplayConfig(object_name=args.object, speed=args.speed, loop=args.loop,
                               pad_to=args.pad)
         replayer = ViconReplayer(series, args.host, args.port, config)
     except (EurocFormatError, ValueError) as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
     print(f"replaying {len(series)} poses ({series.t_s[-1] - series.t_s[0]:.1f} s) of "
           f"'{args.object}' to {args.host}:{args.port} at {args.speed:g}x", flush=True)
     try:
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         replayer.stop.set()
         raise
     except (OSError, ViconPacketError) as exc:
-        raise CliError(f"cannot send to {args.host}:{args.port}: {exc}") from None
+        raise UsageError(f"cannot send to {args.host}:{args.port}: {exc}") from None
     print(f"sent {stats.sent} datagrams in {stats.duration_s:.1f} s ({stats.loops} loops); "
           f"send lateness p50 {stats.late_p50_ms:.2f} ms, p99 {stats.late_p99_ms:.2f} ms")
     return 0

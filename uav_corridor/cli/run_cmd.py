@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from uav_corridor.cli.main import CliError
 from uav_corridor.nodes import UnknownNodeError, find_node
+from uav_corridor.tools.errors import UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,5 +19,5 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = find_node(args.node)
     except UnknownNodeError as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
     return spec.load().main([spec.name, *args.node_args])

@@ -9,10 +9,10 @@ import sys
 import time
 from pathlib import Path
 
-from uav_corridor.cli.main import CliError
 from uav_corridor.graph.runner import GraphRunner, NodeEvent, tail
 from uav_corridor.graph.spec import GraphFileError, load_graph
-from uav_corridor.paths import config_dir
+from uav_corridor.tools.errors import UsageError
+from uav_corridor.util.paths import config_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +30,7 @@ def resolve_graph_path(text: str) -> Path:
     for candidate in (config_dir() / "graphs" / text, config_dir() / "graphs" / f"{text}.yaml"):
         if candidate.is_file():
             return candidate
-    raise CliError(f"graph file not found: {text}")
+    raise UsageError(f"graph file not found: {text}")
 
 
 def report(event: NodeEvent) -> None:
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = load_graph(resolve_graph_path(args.graph), config_dir())
     except GraphFileError as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
     log_dir = args.log_dir or Path("out") / f"{spec.name}-{time.strftime('%Y%m%d-%H%M%S')}" / \
         "logs"
     runner = GraphRunner(spec, log_dir)

@@ -23,9 +23,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.constants import GRAVITY_M_S2
+from uav_corridor.common.corridor import CorridorGeometry
+from uav_corridor.common.measurements import CorridorOffsetMeasurement, StateEstimate
 from uav_corridor.control.laws import (
-    GRAVITY_M_S2,
     NO_SATURATION,
     CascadedPid,
     Law,
@@ -44,7 +46,6 @@ from uav_corridor.control.reference import (
     hold,
     path,
 )
-from uav_corridor.corridor import CorridorGeometry
 from uav_corridor.util.config import param
 
 Vec3 = tuple[float, float, float]
@@ -161,6 +162,12 @@ class State:
                    tuple(float(v) for v in velocity_m_s),  # type: ignore[arg-type]
                    yaw_of_quaternion(q))  # type: ignore[arg-type]
 
+    @classmethod
+    def from_estimate(cls, estimate: StateEstimate) -> State:
+        return cls.from_arrays(estimate.stamp_s, estimate.position_m.tolist(),
+                               estimate.velocity_m_s.tolist(),
+                               estimate.orientation_xyzw.tolist())
+
 
 @dataclass(frozen=True)
 class TickResult:
@@ -209,7 +216,8 @@ class PositionController:
     def update_state(self, state: State) -> None:
         self.state = state
 
-    def update_corridor_offset(self, y_r: float, z_r: float, stamp_s: float) -> None:
+    def update_corridor_offset(self, offset: CorridorOffsetMeasurement) -> None:
+        y_r, z_r, stamp_s = offset.y_r, offset.z_r, offset.stamp_s
         if not all(math.isfinite(v) for v in (y_r, z_r, stamp_s)):
             raise StateError("corridor offset is not finite")
         self._offset = (y_r, z_r, stamp_s)

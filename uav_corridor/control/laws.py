@@ -20,9 +20,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from uav_corridor.common.constants import GRAVITY_M_S2
 from uav_corridor.util.config import param
 
-GRAVITY_M_S2 = 9.81
 Vec3 = tuple[float, float, float]
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols.dsm import DsmFormat, FirmwareMapping, encode_frames
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.util.config import param

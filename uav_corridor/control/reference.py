@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 
 Vec3 = tuple[float, float, float]
 ZERO: Vec3 = (0.0, 0.0, 0.0)

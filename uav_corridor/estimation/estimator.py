@@ -21,8 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand
-from uav_corridor.corridor import CorridorParams
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.corridor import CorridorParams
+from uav_corridor.common.measurements import (
+    CorridorOffsetMeasurement,
+    PoseMeasurement,
+    StateEstimate,
+)
 from uav_corridor.estimation.kalman import KalmanBackend, KalmanConfig
 from uav_corridor.estimation.known_input import (
     CommandHistory,
@@ -32,12 +37,9 @@ from uav_corridor.estimation.known_input import (
 )
 from uav_corridor.estimation.observer import ObserverBackend, ObserverConfig
 from uav_corridor.estimation.types import (
-    CorridorOffsetMeasurement,
     EstimatorConfigError,
     Event,
     InvalidMeasurementError,
-    PoseMeasurement,
-    StateEstimate,
     Step,
 )
 from uav_corridor.util.config import param

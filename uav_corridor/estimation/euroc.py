@@ -18,8 +18,8 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.estimation.types import PoseMeasurement
-from uav_corridor.paths import require_shared_data
+from uav_corridor.common.measurements import PoseMeasurement
+from uav_corridor.util.paths import require_shared_data
 
 #: the sequence in shared/data/mocap
 SEQUENCE = "euroc_V2_03_difficult"

@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.estimation.estimator import EstimatorConfig, VelocityEstimator
-from uav_corridor.estimation.types import Event, PoseMeasurement
+from uav_corridor.estimation.types import Event
 
 
 @dataclass(frozen=True)

@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.constants import GRAVITY_M_S2
 from uav_corridor.estimation.types import InvalidMeasurementError
 from uav_corridor.util.config import param
 
-STANDARD_GRAVITY_M_S2 = 9.80665
 E3 = np.array([0.0, 0.0, 1.0])
 
 
@@ -36,7 +36,7 @@ class KnownInputConfig:
         20.0, "max collective thrust / mass of the vehicle (thrust 1.0 gives this; "
               "the platform preset: micro_quad 20.0)",
         min=1.0, max=200.0, unit="m/s^2")
-    gravity_m_s2: float = param(STANDARD_GRAVITY_M_S2, "gravity", min=9.7, max=9.9,
+    gravity_m_s2: float = param(GRAVITY_M_S2, "gravity", min=9.7, max=9.9,
                                 unit="m/s^2")
     attitude_source: str = param(
         "command", "tilt of the thrust: the commanded roll/pitch (with the measured yaw), or "
@@ -52,7 +52,7 @@ class KnownInputConfig:
 
 def commanded_acceleration(cmd: AttitudeThrustCommand, yaw_rad: float,
                            max_thrust_accel_m_s2: float,
-                           gravity_m_s2: float = STANDARD_GRAVITY_M_S2) -> np.ndarray:
+                           gravity_m_s2: float = GRAVITY_M_S2) -> np.ndarray:
     """World-frame acceleration (3,) of the commanded tilt and thrust at heading `yaw_rad`."""
     # Third column of Rz(yaw) Ry(pitch) Rx(roll), written out: it runs at the command rate
     # inside the per-packet path, where scipy's Rotation costs ten times the whole product
@@ -66,7 +66,7 @@ def commanded_acceleration(cmd: AttitudeThrustCommand, yaw_rad: float,
 
 def acceleration_from_attitude(orientation_xyzw: np.ndarray, thrust: float,
                                max_thrust_accel_m_s2: float,
-                               gravity_m_s2: float = STANDARD_GRAVITY_M_S2) -> np.ndarray:
+                               gravity_m_s2: float = GRAVITY_M_S2) -> np.ndarray:
     """World-frame acceleration (3,) of collective `thrust` (fraction) at a measured
     attitude (unit quaternion body -> world)."""
     x, y, z, w = (float(v) for v in orientation_xyzw)
@@ -84,7 +84,7 @@ def _thrust_accel(axis: np.ndarray, thrust: float, max_thrust_accel_m_s2: float,
 
 def attitude_thrust_for_acceleration(
         accel_m_s2: np.ndarray, yaw_rad: float, max_thrust_accel_m_s2: float,
-        gravity_m_s2: float = STANDARD_GRAVITY_M_S2) -> tuple[float, float, float]:
+        gravity_m_s2: float = GRAVITY_M_S2) -> tuple[float, float, float]:
     """(roll_rad, pitch_rad, thrust) that produce a world acceleration at heading `yaw_rad`.
 
     The inverse of `commanded_acceleration` (for synthetic commands and tests); raises

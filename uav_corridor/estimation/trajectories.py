@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.estimation.known_input import attitude_thrust_for_acceleration
-from uav_corridor.estimation.types import PoseMeasurement
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-import numpy as np
+from uav_corridor.common.measurements import StateEstimate
 
 
 class EstimationError(ValueError):
@@ -18,40 +18,6 @@ class InvalidMeasurementError(EstimationError):
 
 class EstimatorConfigError(EstimationError):
     """A configuration the estimator cannot run with (bad poles, unsupported combination)."""
-
-
-@dataclass(frozen=True)
-class PoseMeasurement:
-    """A pose of a tracked body in the world frame at `stamp_s` (a mocap sample)."""
-
-    stamp_s: float
-    position_m: np.ndarray  # (3,) world frame
-    orientation_xyzw: np.ndarray  # (4,) unit quaternion, body -> world
-
-
-@dataclass(frozen=True)
-class CorridorOffsetMeasurement:
-    """Normalised corridor offsets from vision at the image's capture time `stamp_s`.
-
-    y_r = y / (width/2), z_r = z / (height/2) in the corridor frame (uav_corridor.corridor).
-    """
-
-    stamp_s: float
-    y_r: float
-    z_r: float
-
-
-@dataclass(frozen=True)
-class StateEstimate:
-    """Position, velocity (and acceleration) estimate of the body, all in the world frame."""
-
-    stamp_s: float
-    position_m: np.ndarray  # (3,)
-    velocity_m_s: np.ndarray  # (3,)
-    orientation_xyzw: np.ndarray  # (4,) body -> world
-    position_cov: np.ndarray  # (3, 3) m^2
-    velocity_cov: np.ndarray  # (3, 3) (m/s)^2
-    acceleration_m_s2: np.ndarray | None = None
 
 
 class Event(enum.Enum):

@@ -13,10 +13,10 @@ from typing import Any
 
 import yaml
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.graph.spec import GraphSpec, NodeEntry
-from uav_corridor.paths import config_file
 from uav_corridor.util.net import free_port
+from uav_corridor.util.paths import config_file
 
 #: --vehicle -> (rotor arrangement, the seed's platform preset that has it by default)
 VEHICLES = {"quad_plus": ("quad_plus", "micro_quad"), "quad_x": ("quad_x", "brushless_quad"),
@@ -58,7 +58,7 @@ def corridor_of(spec: GraphSpec, length_m: float = 0.0) -> CorridorGeometry:
 
 
 def platform_figures(name: str) -> dict[str, float]:
-    from uav_corridor.sim.platform import load_platform
+    from uav_corridor.common.platform import load_platform
 
     platform = load_platform(name)
     return {"mass_kg": platform.mass_kg, "max_thrust_n": platform.max_thrust_n,

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 
 
 @dataclass(frozen=True)

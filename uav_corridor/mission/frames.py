@@ -7,10 +7,10 @@ from collections.abc import Sequence
 import numpy as np
 import yaml
 
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.mission.flightlog import FlightLog
-from uav_corridor.paths import config_file
 from uav_corridor.util.config import build
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.util.paths import config_file
 
 
 def estimator_params(corridor_width_m: float, corridor_height_m: float) -> object:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.estimation.types import PoseMeasurement
+from uav_corridor.common.measurements import PoseMeasurement
 from uav_corridor.protocols import vicon
 from uav_corridor.util.config import param
 from uav_corridor.util.health import RateMeter, Window

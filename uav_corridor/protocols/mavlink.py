@@ -6,7 +6,7 @@ Vehicle -> ground station: anything; HEARTBEAT and ATTITUDE are tracked into a
 `VehicleState`, undecodable bytes (pymavlink BAD_DATA) and sequence gaps into `LinkStats`.
 
 Frames: MAVLink attitudes are FRD body in NED (roll right-wing-down, pitch nose-up, yaw
-clockwise). Our command (uav_corridor.control.command) is FLU in ENU with positive pitch
+clockwise). Our command (uav_corridor.common.command) is FLU in ENU with positive pitch
 nose-down and positive yaw rate to the left, so pitch and yaw rate change sign on the wire;
 roll keeps its sign. The attitude quaternion carries roll and pitch with zero yaw: the yaw
 channel is the body yaw rate (type_mask leaves it enabled), so the vehicle ignores q's yaw.
@@ -29,7 +29,7 @@ from typing import Any, Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER

@@ -5,7 +5,7 @@ centre, the onboard flight controller reading roll and pitch sticks as angle set
 (`max_tilt_rad` at full deflection), the rudder as a yaw-rate setpoint and the throttle as
 collective thrust. Both ends must use the same StickMapping.
 
-Sign conventions (see uav_corridor.control.command): aileron above centre = roll right
+Sign conventions (see uav_corridor.common.command): aileron above centre = roll right
 (+roll_rad), elevator above centre = nose down (+pitch_rad), rudder above centre = yaw right
 (-yaw_rate_rad_s in FLU), throttle low..high = thrust 0..1, gear/arm channel high = armed.
 """
@@ -16,7 +16,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.util.config import param
 
 

@@ -29,14 +29,14 @@ from uav_corridor.camera.grabber import (
 )
 from uav_corridor.camera.processing import FrameFormatError, ImageProcessor, ProcessingOptions
 from uav_corridor.camera.sources import CaptureOptions, open_source, parse_source
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import array_to_image, model_to_camera_info
+from uav_corridor.ros.conversions.image import array_to_image, model_to_camera_info
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
-from uav_corridor.vision.camera import CameraModel
 
 _EVENT_COUNTERS = {EventKind.OPENED: "opened", EventKind.OPEN_FAILED: "open failures",
                    EventKind.LOST: "lost", EventKind.UNREADABLE: "unreadable files",

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_corridor.bag.reader import read_messages
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.mission.flightlog import FlightLog, Series, phase_spans
 from uav_corridor.ros import topics
 from uav_corridor.ros.conversions import (

@@ -20,7 +20,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from uav_corridor.mission.sequencer import MissionPhase, MissionPlan, MissionSequencer, Request
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import stamp_to_s, waypoints_to_path
+from uav_corridor.ros.conversions.path import waypoints_to_path
+from uav_corridor.ros.conversions.stamps import stamp_to_s
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node

@@ -18,7 +18,7 @@ from rclpy.publisher import Publisher
 
 from uav_corridor.mocap.stream import MocapStream, MocapStreamConfig, TrackedPose, ros_name
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import measurement_to_pose
+from uav_corridor.ros.conversions.pose import measurement_to_pose
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node

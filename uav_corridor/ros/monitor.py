@@ -15,9 +15,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 
-from uav_corridor.corridor import CorridorGeometry
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import stamp_to_s
+from uav_corridor.ros.conversions.stamps import stamp_to_s
 from uav_corridor.util.health import RateMeter
 
 

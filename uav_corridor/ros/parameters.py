@@ -139,3 +139,10 @@ def typed_parameters(config_cls: type, values: dict[str, Any]) -> list[Parameter
             value = list(value)
         params.append(Parameter(name, ptype, value))
     return params
+
+
+def parameter_overrides(values: dict[str, Any]) -> list[Parameter]:
+    """`parameter_overrides=` for a node from plain values; empty lists are left out (rclpy
+    cannot type an empty list), so the node keeps its default for them."""
+    return [Parameter(name, value=value) for name, value in values.items()
+            if value != [] and value != ()]

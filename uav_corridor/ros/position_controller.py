@@ -2,7 +2,7 @@
 
 Subscribes `/state/odometry` (world -> base_link), `/vision/corridor_offset`,
 `/controller/goal`, `/controller/path`; publishes `/cmd/attitude_thrust` (Joy, layout in
-conversions.COMMAND_AXES, stamp = odometry stamp used) every tick and `/controller/phase`
+conversions.command.COMMAND_AXES, stamp = odometry stamp used) every tick and `/controller/phase`
 (latched) on change; serves `/controller/arm`, `/controller/takeoff`, `/controller/land`,
 `/controller/follow_corridor`. Tick rate, period jitter and compute time go to /diagnostics.
 The law, references and failsafes are in `uav_corridor.control.controller`.
@@ -21,6 +21,7 @@ from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
+from uav_corridor.common.corridor import CorridorParams
 from uav_corridor.control.controller import (
     ControllerConfig,
     Phase,
@@ -31,17 +32,13 @@ from uav_corridor.control.controller import (
     VehicleConfig,
 )
 from uav_corridor.control.reference import ReferenceError
-from uav_corridor.corridor import CorridorParams
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import (
-    MessageConversionError,
-    command_to_joy,
-    corridor_offset_to_tuple,
-    goal_to_point,
-    odometry_to_state_tuple,
-    path_to_waypoints,
-    setpoint_to_pose,
-)
+from uav_corridor.ros.conversions.command import command_to_joy
+from uav_corridor.ros.conversions.errors import MessageConversionError
+from uav_corridor.ros.conversions.odometry import odometry_to_estimate
+from uav_corridor.ros.conversions.path import path_to_waypoints
+from uav_corridor.ros.conversions.pose import pose_to_goal, setpoint_to_pose
+from uav_corridor.ros.conversions.vector import vector3_to_offset
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
@@ -66,7 +63,7 @@ def resolve_vehicle(config: PositionControllerConfig) -> PositionControllerConfi
         return config
     from dataclasses import replace
 
-    from uav_corridor.sim.platform import load_platform
+    from uav_corridor.common.platform import load_platform
 
     platform = load_platform(config.platform)
     return replace(config, vehicle=VehicleConfig(platform.mass_kg, platform.max_thrust_n))
@@ -109,7 +106,7 @@ class PositionControllerNode(Node):
     # --- inputs ------------------------------------------------------------------------------
     def _on_odometry(self, msg: Odometry) -> None:
         try:
-            self.core.update_state(State.from_arrays(*odometry_to_state_tuple(msg)))
+            self.core.update_state(State.from_estimate(odometry_to_estimate(msg)))
         except (MessageConversionError, StateError) as exc:
             self._bad_input("odometry", exc)
             return
@@ -119,13 +116,13 @@ class PositionControllerNode(Node):
 
     def _on_offset(self, msg: Vector3Stamped) -> None:
         try:
-            self.core.update_corridor_offset(*corridor_offset_to_tuple(msg))
+            self.core.update_corridor_offset(vector3_to_offset(msg))
         except (MessageConversionError, StateError) as exc:
             self._bad_input("corridor_offset", exc)
 
     def _on_goal(self, msg: PoseStamped) -> None:
         try:
-            point, yaw = goal_to_point(msg)
+            point, yaw = pose_to_goal(msg)
             self._log_reply(self.core.goto(point, yaw, self.now_s()))
         except (MessageConversionError, ReferenceError) as exc:
             self._bad_input("goal", exc)

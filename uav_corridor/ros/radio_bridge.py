@@ -20,14 +20,15 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
-from uav_corridor.control.command import NonFiniteCommandError
+from uav_corridor.common.command import NonFiniteCommandError
 from uav_corridor.control.link import LinkError, open_link
 from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits, RadioOutput
 from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS, DsmFormat
 from uav_corridor.protocols.mavlink import MESSAGE_KINDS, GroundStation, summarise
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import MessageConversionError, joy_to_command
+from uav_corridor.ros.conversions.command import joy_to_command
+from uav_corridor.ros.conversions.errors import MessageConversionError
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node

@@ -22,14 +22,10 @@ from sensor_msgs.msg import CameraInfo, Image, Joy
 from std_srvs.srv import Trigger
 
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import (
-    array_to_image,
-    contact_to_point,
-    ground_truth_to_odometry,
-    model_to_camera_info,
-    s_to_stamp,
-    stamp_to_s,
-)
+from uav_corridor.ros.conversions.image import array_to_image, model_to_camera_info
+from uav_corridor.ros.conversions.odometry import ground_truth_to_odometry
+from uav_corridor.ros.conversions.sim import contact_to_point
+from uav_corridor.ros.conversions.stamps import s_to_stamp, stamp_to_s
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node

@@ -18,9 +18,9 @@ from rclpy.executors import Executor
 from rclpy.parameter import Parameter
 
 from uav_corridor.nodes import find_node
-from uav_corridor.paths import config_file
 from uav_corridor.ros.parameters import typed_parameters
 from uav_corridor.util.config import flatten
+from uav_corridor.util.paths import config_file
 
 
 def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float,

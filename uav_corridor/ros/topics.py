@@ -15,7 +15,8 @@ CAMERA_IMAGE = "camera/image_raw"  # sensor_msgs/Image
 CAMERA_INFO = "camera/camera_info"  # sensor_msgs/CameraInfo
 
 # vanishing_point_node
-SEGMENTS = "vision/segments"  # visualization_msgs/MarkerArray, one LINE_LIST per class
+SEGMENTS = "vision/segments"  # sensor_msgs/PointCloud2, layout in conversions/vision.py
+SEGMENT_MARKERS = "vision/segment_markers"  # visualization_msgs/MarkerArray (display only)
 VANISHING_POINT = "vision/vanishing_point"  # geometry_msgs/PointStamped, pixels
 ROTATION = "vision/rotation"  # geometry_msgs/QuaternionStamped, R_c_from_k
 DEBUG_IMAGE = "vision/debug_image"  # sensor_msgs/Image, overlay at a lower rate
@@ -38,7 +39,7 @@ ODOMETRY = "state/odometry"  # nav_msgs/Odometry, world -> base_link
 VELOCITY_FD = "state/velocity_fd"  # geometry_msgs/TwistStamped, world frame, comparison only
 
 # position_controller
-COMMAND = "cmd/attitude_thrust"  # sensor_msgs/Joy, layout in conversions.COMMAND_AXES
+COMMAND = "cmd/attitude_thrust"  # sensor_msgs/Joy, layout in conversions.command.COMMAND_AXES
 GOAL = "controller/goal"  # geometry_msgs/PoseStamped, hover target in "world"
 PATH = "controller/path"  # nav_msgs/Path, waypoints in "world"
 CONTROLLER_PHASE = "controller/phase"  # std_msgs/String, latched

@@ -27,14 +27,11 @@ from uav_corridor.estimation.finite_difference import FiniteDifference
 from uav_corridor.estimation.types import EstimationError, Event, Step
 from uav_corridor.mocap.stream import ros_name
 from uav_corridor.ros import qos, topics
-from uav_corridor.ros.conversions import (
-    MessageConversionError,
-    corridor_offset_to_measurement,
-    estimate_to_odometry,
-    joy_to_command,
-    pose_to_measurement,
-    velocity_to_twist,
-)
+from uav_corridor.ros.conversions.command import joy_to_command
+from uav_corridor.ros.conversions.errors import MessageConversionError
+from uav_corridor.ros.conversions.odometry import estimate_to_odometry
+from uav_corridor.ros.conversions.pose import pose_to_measurement
+from uav_corridor.ros.conversions.vector import vector3_to_offset, velocity_to_twist
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
@@ -112,7 +109,7 @@ class VelocityObserver(Node):
         if self._fd_pub is not None:
             velocity = self.fd.add(measurement.stamp_s, measurement.position_m)
             if velocity is not None:
-                self._fd_pub.publish(velocity_to_twist(measurement.stamp_s, velocity,
+                self._fd_pub.publish(velocity_to_twist(velocity, measurement.stamp_s,
                                                        self.config.frame_id))
         self.diagnostics.health.sample("process_ms", (time.perf_counter() - start) * 1e3)
 
@@ -139,7 +136,7 @@ class VelocityObserver(Node):
 
     def _on_offset(self, msg: Vector3Stamped) -> None:
         try:
-            step = self.core.add_corridor_offset(corridor_offset_to_measurement(msg))
+            step = self.core.add_corridor_offset(vector3_to_offset(msg))
         except (MessageConversionError, EstimationError) as exc:
             self._reject("invalid_offset", f"dropping corridor offsets: {exc}")
             return

@@ -24,11 +24,11 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
-from uav_corridor.paths import config_file
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.sim.config import CameraConfig
 from uav_corridor.sim.fastmath import Quat, Vec3
 from uav_corridor.sim.world import WorldSpec, create_bodies
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.util.paths import config_file
 
 #: base_link <- optical frame at zero tilt: optical x = -body y, y = -body z, z = body x
 BODY_FROM_OPTICAL_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -94,7 +94,7 @@ def load_camera_model(camera_info_url: str, hfov_rad: float = 0.0) -> CameraMode
     The renderer draws an ideal pinhole image, so the distortion coefficients are dropped;
     `hfov_rad` > 0 replaces K by an ideal camera of that field of view and the same size.
     """
-    from uav_corridor.vision.camera import CameraInfoError
+    from uav_corridor.common.camera_model import CameraInfoError
 
     try:
         model = CameraModel.load(camera_info_url or config_file("camera.yaml"))

@@ -10,11 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from uav_corridor.corridor import CorridorParams
+from uav_corridor.common.corridor import CorridorParams
+from uav_corridor.common.platform import FRAMES
 from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.flight_controller import FlightControllerConfig
-from uav_corridor.sim.platform import FRAMES
 from uav_corridor.sim.vicon_sender import ViconConfig
 from uav_corridor.sim.world import DecorConfig, RoomConfig
 from uav_corridor.util.config import param

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from uav_corridor.common.platform import Platform
 from uav_corridor.sim.fastmath import (
     Quat,
     Vec3,
@@ -33,7 +34,6 @@ from uav_corridor.sim.fastmath import (
     quat_to_matrix,
 )
 from uav_corridor.sim.mixer import Mixer
-from uav_corridor.sim.platform import Platform
 from uav_corridor.sim.radio import RadioCommand
 from uav_corridor.util.config import param
 

@@ -29,7 +29,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.radio import PeerFilter, RadioCommand
 

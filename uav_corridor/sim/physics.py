@@ -14,8 +14,9 @@ import sys
 from dataclasses import dataclass
 from types import ModuleType
 
+from uav_corridor.common.constants import GRAVITY_M_S2
+from uav_corridor.common.platform import Platform
 from uav_corridor.sim.fastmath import Quat, Vec3, mat_t_vec, mat_vec
-from uav_corridor.sim.platform import GRAVITY_M_S2, Platform
 from uav_corridor.sim.vehicle import linear_drag_body
 from uav_corridor.sim.world import Box, WorldSpec, create_bodies
 

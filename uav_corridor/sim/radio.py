@@ -19,7 +19,7 @@ import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from uav_corridor.control.command import AttitudeThrustCommand
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols.rc import StickMapping
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_corridor.common.platform import Platform, load_platform
 from uav_corridor.sim.camera import CameraError, CameraFrame, CameraLink
 from uav_corridor.sim.config import SimConfig
 from uav_corridor.sim.fastmath import Quat, Vec3, mat_t_vec, quat_from_euler_zyx, quat_to_matrix
@@ -28,7 +29,6 @@ from uav_corridor.sim.flight_controller import ControllerState, FlightController
 from uav_corridor.sim.mavlink_vehicle import MAV_TYPES, MavlinkVehicle, VehicleStatus
 from uav_corridor.sim.mixer import Mixer, rotor_layout
 from uav_corridor.sim.physics import PhysicsWorld
-from uav_corridor.sim.platform import Platform, load_platform
 from uav_corridor.sim.radio import DsmReceiver, UdpEndpoint
 from uav_corridor.sim.types import ContactEvent, GroundTruth
 from uav_corridor.sim.vehicle import RotorSet

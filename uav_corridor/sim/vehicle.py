@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
+from uav_corridor.common.platform import Platform
 from uav_corridor.sim.fastmath import Vec3
 from uav_corridor.sim.mixer import Rotor
-from uav_corridor.sim.platform import Platform
 
 
 class RotorSet:

@@ -63,6 +63,11 @@ class Window:
         return float(np.percentile(np.fromiter(self._values, float), q))
 
 
+def counter_key(counter: str) -> str:
+    """The key under which a counter appears in a report ("failed" -> "failed count")."""
+    return f"{counter} count"
+
+
 @dataclass(frozen=True)
 class HealthReport:
     """One status: a level, a short message and key/value figures."""
@@ -93,7 +98,7 @@ class Health:
 
     def report(self, now_s: float, level: Level = Level.OK, message: str = "ok",
                extra: dict[str, str] | None = None) -> HealthReport:
-        values = {f"{key} count": str(n) for key, n in sorted(self.counters.items())}
+        values = {counter_key(key): str(n) for key, n in sorted(self.counters.items())}
         for key, meter in sorted(self.rates.items()):
             values[f"{key} rate (Hz)"] = f"{meter.rate_hz(now_s):.2f}"
         for key, window in sorted(self.windows.items()):

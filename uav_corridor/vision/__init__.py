@@ -1,6 +1,7 @@
 """Corridor vision: segments -> vanishing points -> rotation -> principal lines -> offsets.
 
-    from uav_corridor.vision import CameraModel, CorridorEstimator, EstimatorParams
+    from uav_corridor.common.camera_model import CameraModel
+    from uav_corridor.vision import CorridorEstimator, EstimatorParams
     result = CorridorEstimator(camera, params).estimate(image)
 
 Pure NumPy/OpenCV (no rclpy). The estimator (and OpenCV with it) is imported on first use, so
@@ -11,12 +12,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from uav_corridor.vision.camera import CameraInfoError, CameraModel
 from uav_corridor.vision.types import (
     Axis,
     ClassifyParams,
     CorridorResult,
     EstimatorParams,
+    FailureReason,
     InvalidImageError,
     InvalidSegmentsError,
     PrincipalLine,
@@ -26,6 +27,7 @@ from uav_corridor.vision.types import (
     RotationResult,
     SegmentClass,
     SegmentParams,
+    SegmentSet,
     VisionError,
 )
 
@@ -34,12 +36,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Axis",
-    "CameraInfoError",
-    "CameraModel",
     "ClassifyParams",
     "CorridorEstimator",
     "CorridorResult",
     "EstimatorParams",
+    "FailureReason",
     "InvalidImageError",
     "InvalidSegmentsError",
     "PrincipalLine",
@@ -49,6 +50,7 @@ __all__ = [
     "RotationResult",
     "SegmentClass",
     "SegmentParams",
+    "SegmentSet",
     "VisionError",
 ]
 

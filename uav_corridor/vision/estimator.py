@@ -18,20 +18,22 @@ import time
 import cv2
 import numpy as np
 
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.config import check_ranges
 from uav_corridor.vision import principal
-from uav_corridor.vision.camera import CameraModel
 from uav_corridor.vision.classify import classify_orientations
 from uav_corridor.vision.segments import MIN_IMAGE_SIDE_PX, SegmentDetector, to_gray
 from uav_corridor.vision.types import (
     Axis,
     CorridorResult,
     EstimatorParams,
+    FailureReason,
     InvalidImageError,
     InvalidSegmentsError,
     PrincipalLine,
     Quadrant,
     RotationResult,
+    SegmentSet,
 )
 from uav_corridor.vision.vanishing import ManhattanSearch, axis_statistics, plane_normals
 
@@ -74,8 +76,9 @@ class CorridorEstimator:
                                     f"{cam.width}x{cam.height} (use CameraModel.scaled)")
         timings: dict[str, float] = {}
         if min(width, height) < MIN_IMAGE_SIDE_PX:
-            return _rotation_failure(f"image too small ({width}x{height}, min side "
-                                     f"{MIN_IMAGE_SIDE_PX} px)", _EMPTY, timings, t0), None, None
+            return _rotation_failure(FailureReason.IMAGE_TOO_SMALL,
+                                     f"{width}x{height}, min side {MIN_IMAGE_SIDE_PX} px",
+                                     _EMPTY, timings, t0), None, None
         try:
             lines = self.detector.detect(gray)
             t1 = time.perf_counter()
@@ -83,9 +86,9 @@ class CorridorEstimator:
             if self._distorted:
                 lines = cam.undistort_pixels(lines.reshape(-1, 2)).reshape(-1, 4)
             if len(lines) < self.params.min_segments:
-                return _rotation_failure(f"too few segments ({len(lines)} < "
-                                         f"{self.params.min_segments})", lines, timings, t0), \
-                    None, None
+                return _rotation_failure(FailureReason.TOO_FEW_SEGMENTS,
+                                         f"{len(lines)} < {self.params.min_segments}", lines,
+                                         timings, t0), None, None
             d = lines[:, 2:] - lines[:, :2]
             length = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
             labels, _ = classify_orientations(np.arctan2(d[:, 1], d[:, 0]) % math.pi, length,
@@ -97,12 +100,13 @@ class CorridorEstimator:
             fit = self.search.fit(normals, length, labels)
             timings["vanishing_points"] = 1e3 * (time.perf_counter() - t2)
         except _NUMERICAL as exc:
-            return _rotation_failure(f"numerical failure: {exc}", _EMPTY, timings, t0), None, \
-                None
+            return _rotation_failure(FailureReason.NUMERICAL_FAILURE, str(exc), _EMPTY, timings,
+                                     t0), None, None
         vp = self._vanishing_point(fit.rotation) if fit.rotation is not None and \
-            not fit.reason else None
+            fit.reason is None else None
         timings["total"] = 1e3 * (time.perf_counter() - t0)
-        result = RotationResult(ok=not fit.reason, reason=fit.reason, segments=lines,
+        result = RotationResult(ok=fit.reason is None, reason=fit.reason, detail=fit.detail,
+                                segments=lines,
                                 labels=labels, support=fit.support, rotation=fit.rotation,
                                 vanishing_point=vp, inliers=fit.inliers,
                                 residuals_rad=fit.residuals_rad, timings_ms=timings)
@@ -110,29 +114,30 @@ class CorridorEstimator:
 
     # --- stage 2 ----------------------------------------------------------------------------
 
-    def estimate_pose(self, segments: np.ndarray, labels: np.ndarray,
-                      vanishing_point: tuple[float, float] | None,
+    def estimate_pose(self, segments: SegmentSet, vanishing_point: tuple[float, float] | None,
                       rotation: np.ndarray | None) -> CorridorResult:
         """Principal lines and y_r, z_r from stage 1's outputs (undistorted pixels).
 
-        The segments supporting each corridor axis are found again from `rotation` with the
-        same consensus test, so the labels need not carry them. `vanishing_point` None (no
-        finite VP) or `rotation` None give ok=False; the rotation, not the VP, fixes the
-        geometry (the VP is the projection of its first column).
+        `segments` carries the corridor axis each segment supports, as stage 1 found it, so
+        nothing of stage 1 is redone. `vanishing_point` None (no finite VP) or `rotation`
+        None give ok=False; the rotation, not the VP, fixes the geometry (the VP is the
+        projection of its first column).
         """
         t0 = time.perf_counter()
-        segments, labels = _check_segments(segments, labels)
+        lines, labels, support = _check_segments(segments)
         base = {"rotation": rotation, "vanishing_point": vanishing_point,
-                "segments": segments, "labels": labels}
+                "segments": lines, "labels": labels}
         if rotation is None or vanishing_point is None:
-            return _pose_failure("no finite VP" if rotation is not None else "no rotation",
-                                 base, t0)
+            reason = FailureReason.NO_FINITE_VP if rotation is not None else \
+                FailureReason.NO_ROTATION
+            return _pose_failure(reason, "", base, t0)
         rotation = _check_rotation(rotation)
-        normalised = self._normalised(segments)
+        normalised = self._normalised(lines)
         normals = plane_normals(normalised)
-        axis, resid, inl = self.search.assign(normals, rotation)
-        support = np.where(inl, axis, Axis.NONE).astype(np.int8)
-        inliers, residuals = axis_statistics(axis, resid, inl)
+        supported = support >= 0
+        axis = np.where(supported, support, 0)
+        resid = np.abs(np.einsum("ij,ji->i", normals, rotation[:, axis]))
+        inliers, residuals = axis_statistics(axis, resid, supported)
         base |= {"support": support, "inliers": inliers, "residuals_rad": residuals}
         return self._pose_stage(normalised, normals, base, {}, t0)
 
@@ -154,19 +159,20 @@ class CorridorEstimator:
             timings["principal_lines"] = 1e3 * (t1 - t0)
             off = principal.offsets(fit.angle_rad)
         except _NUMERICAL as exc:
-            return _pose_failure(f"numerical failure: {exc}", base, t_start, timings)
+            return _pose_failure(FailureReason.NUMERICAL_FAILURE, str(exc), base, t_start,
+                                 timings)
         lines = self._principal_lines(fit, rotation)
         base["principal_lines"] = lines
         if sum(line is not None for line in lines) < self.params.principal_lines.min_quadrants \
                 or off is None:
             missing = ", ".join(Quadrant(q).name.lower() for q in range(4) if lines[q] is None)
-            return _pose_failure(f"no principal line in quadrant(s) {missing}", base,
-                                 t_start, timings)
+            return _pose_failure(FailureReason.NO_PRINCIPAL_LINE, f"quadrant(s) {missing}",
+                                 base, t_start, timings)
         p = self.params
         timings["pose"] = 1e3 * (time.perf_counter() - t1)
         timings["total"] = 1e3 * (time.perf_counter() - t_start)
         return CorridorResult(
-            ok=True, reason="", lateral=off.lateral, vertical=off.vertical,
+            ok=True, reason=None, detail="", lateral=off.lateral, vertical=off.vertical,
             y_m=off.lateral * p.corridor_width_m / 2 if p.corridor_width_m > 0 else None,
             z_m=off.vertical * p.corridor_height_m / 2 if p.corridor_height_m > 0 else None,
             pose_residual=off.residual, timings_ms=timings, **base)
@@ -183,7 +189,8 @@ class CorridorEstimator:
                 "inliers": first.inliers, "residuals_rad": first.residuals_rad}
         timings = {k: v for k, v in first.timings_ms.items() if k != "total"}
         if not first.ok or normals is None:
-            return _pose_failure(first.reason, base, t0, timings)
+            return _pose_failure(first.reason or FailureReason.NO_ROTATION, first.detail, base,
+                                 t0, timings)
         return self._pose_stage(normalised, normals, base, timings, t0)
 
     # --- helpers ----------------------------------------------------------------------------
@@ -238,21 +245,19 @@ def _exit_point(start: tuple[float, float], through: tuple[float, float], width:
     return float(start[0] + t * du), float(start[1] + t * dv)
 
 
-def _check_segments(segments: object, labels: object) -> tuple[np.ndarray, np.ndarray]:
-    seg = np.asarray(segments, dtype=np.float64)
-    if seg.size == 0:
-        seg = seg.reshape(0, 4)
-    if seg.ndim != 2 or seg.shape[1] != 4:
-        raise InvalidSegmentsError(f"segments must be an (N, 4) array, got shape {seg.shape}")
+def _check_segments(segments: SegmentSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if not isinstance(segments, SegmentSet):
+        raise InvalidSegmentsError(f"segments must be a SegmentSet, got "
+                                   f"{type(segments).__name__}")
+    seg = np.asarray(segments.lines_px, dtype=np.float64).reshape(-1, 4)
     if not np.isfinite(seg).all():
         raise InvalidSegmentsError("segments contain non-finite values")
-    lab = np.asarray(labels)
-    if lab.shape != (len(seg),):
-        raise InvalidSegmentsError(f"labels must have shape ({len(seg)},), got {lab.shape}")
-    if lab.size and not (np.issubdtype(lab.dtype, np.integer) and lab.min() >= 0
-                         and lab.max() <= 2):
-        raise InvalidSegmentsError("labels must be SegmentClass values 0, 1 or 2")
-    return seg, lab.astype(np.int8)
+    lab, sup = np.asarray(segments.labels), np.asarray(segments.support)
+    for name, values, low, high in (("labels", lab, 0, 2), ("support", sup, -1, 2)):
+        if values.size and not (np.issubdtype(values.dtype, np.integer)
+                                and values.min() >= low and values.max() <= high):
+            raise InvalidSegmentsError(f"{name} must be integers in {low}..{high}")
+    return seg, lab.astype(np.int8), sup.astype(np.int8)
 
 
 def _check_rotation(rotation: object) -> np.ndarray:
@@ -265,17 +270,17 @@ def _check_rotation(rotation: object) -> np.ndarray:
     return rot
 
 
-def _rotation_failure(reason: str, lines: np.ndarray, timings: dict[str, float],
-                      t0: float) -> RotationResult:
+def _rotation_failure(reason: FailureReason, detail: str, lines: np.ndarray,
+                      timings: dict[str, float], t0: float) -> RotationResult:
     timings["total"] = 1e3 * (time.perf_counter() - t0)
     n = len(lines)
-    return RotationResult(ok=False, reason=reason, segments=lines,
+    return RotationResult(ok=False, reason=reason, detail=detail, segments=lines,
                           labels=np.full(n, 2, np.int8), support=np.full(n, -1, np.int8),
                           rotation=None, vanishing_point=None, inliers=(0, 0, 0),
                           residuals_rad=_NAN3, timings_ms=timings)
 
 
-def _pose_failure(reason: str, base: dict, t0: float | None,
+def _pose_failure(reason: FailureReason, detail: str, base: dict, t0: float | None,
                   timings: dict[str, float] | None = None) -> CorridorResult:
     timings = dict(timings or {})
     if t0 is not None:
@@ -283,5 +288,5 @@ def _pose_failure(reason: str, base: dict, t0: float | None,
     n = len(base["segments"])
     fields = {"support": np.full(n, -1, np.int8), "inliers": (0, 0, 0),
               "residuals_rad": _NAN3, "principal_lines": (None, None, None, None)} | base
-    return CorridorResult(ok=False, reason=reason, lateral=None, vertical=None, y_m=None,
-                          z_m=None, pose_residual=None, timings_ms=timings, **fields)
+    return CorridorResult(ok=False, reason=reason, detail=detail, lateral=None, vertical=None,
+                          y_m=None, z_m=None, pose_residual=None, timings_ms=timings, **fields)

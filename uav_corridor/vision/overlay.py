@@ -9,7 +9,7 @@ import math
 import cv2
 import numpy as np
 
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.types import CorridorResult, RotationResult, SegmentClass
 
 #: BGR colour per supported axis (ahead, left, up) and for outliers
@@ -45,7 +45,7 @@ def draw(image: np.ndarray, result: CorridorResult | RotationResult, camera: Cam
                 u, v = camera.fx * d[0] / d[2] + camera.cx, camera.fy * d[1] / d[2] + camera.cy
                 if abs(u) < 1e5 and abs(v) < 1e5:
                     cv2.circle(out, pt(u, v), 6, AXIS_COLOURS[axis], 2, cv2.LINE_AA)
-    text = "ok" if result.ok else result.reason
+    text = "ok" if result.ok else result.failure
     lateral = getattr(result, "lateral", None)
     if lateral is not None:
         text = f"y_r {lateral:+.3f}  z_r {result.vertical:+.3f}"

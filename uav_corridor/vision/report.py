@@ -11,7 +11,7 @@ from typing import TextIO
 
 import numpy as np
 
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.estimator import CorridorEstimator
 from uav_corridor.vision.types import EstimatorParams
 from uav_corridor.vision.validation import (
@@ -92,7 +92,8 @@ def failures(results: Sequence[CaseResult], limit: int = 20) -> str:
         c = r.case
         lines.append(f"| {c.y_r:+.2f} | {c.z_r:+.2f} | {math.degrees(c.roll_rad):+.1f} | "
                      f"{math.degrees(c.pitch_rad):+.1f} | {math.degrees(c.yaw_rad):+.1f} | "
-                     f"{r.ok} | {r.reason or '-'} | {r.rotation_error_deg:.2f} | "
+                     f"{r.ok} | {r.reason.value if r.reason else '-'} | "
+                     f"{r.rotation_error_deg:.2f} | "
                      f"{r.y_error:+.3f} | {r.z_error:+.3f} |")
     return "\n".join(lines)
 
@@ -161,5 +162,5 @@ def yud_markdown(scores: Sequence[YudImageScore], s: YudSummary) -> str:
              "| image | errors deg (per truth direction) | ok | reason | ms |",
              "| --- | --- | --- | --- | --- |"]
     lines += [f"| {x.image} | {', '.join(f'{e:.2f}' for e in x.errors_deg)} | {x.ok} | "
-              f"{x.reason or '-'} | {x.ms:.1f} |" for x in scores]
+              f"{x.reason.value if x.reason else '-'} | {x.ms:.1f} |" for x in scores]
     return "\n".join(lines) + "\n"

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 
 #: R_c_from_k of a camera looking along the corridor, level: optical x = -y_k, y = -z_k,
 #: z = x_k (the columns are the corridor axes in the camera frame).

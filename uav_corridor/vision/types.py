@@ -35,6 +35,25 @@ class InvalidSegmentsError(VisionError, ValueError):
     non-finite values (a programming error in the caller)."""
 
 
+# --- failure reasons ------------------------------------------------------------------------
+
+
+class FailureReason(enum.Enum):
+    """Why a frame gave no estimate (`ok` False). The value is the short text that
+    /diagnostics counts; the result's `detail` carries the figures of the case."""
+
+    IMAGE_TOO_SMALL = "image too small"
+    TOO_FEW_SEGMENTS = "too few segments"
+    NUMERICAL_FAILURE = "numerical failure"
+    NO_HYPOTHESIS = "no vanishing point hypothesis"
+    NO_MANHATTAN_FRAME = "no Manhattan frame"
+    DEGENERATE_GEOMETRY = "degenerate geometry"
+    NO_FINITE_VP = "no finite VP"
+    NO_ROTATION = "no rotation"
+    NO_PRINCIPAL_LINE = "no principal line"
+    FROZEN = "frozen"  # the camera's content stopped changing (vision.frozen)
+
+
 # --- labels ---------------------------------------------------------------------------------
 
 
@@ -196,7 +215,8 @@ class RotationResult:
     """
 
     ok: bool
-    reason: str                          # "" when ok
+    reason: FailureReason | None         # None when ok
+    detail: str                          # the reason with its figures ("" when ok)
     segments: np.ndarray                 # (N, 4) undistorted px
     labels: np.ndarray                   # (N,) int8 SegmentClass
     support: np.ndarray                  # (N,) int8 Axis the segment supports (-1: none)
@@ -209,6 +229,39 @@ class RotationResult:
     @property
     def n_segments(self) -> int:
         return len(self.segments)
+
+    @property
+    def failure(self) -> str:
+        """The reason and its figures as one line ("" when ok)."""
+        if self.reason is None:
+            return ""
+        return f"{self.reason.value} ({self.detail})" if self.detail else self.reason.value
+
+    @property
+    def segment_set(self) -> SegmentSet:
+        """What stage 2 needs of this frame's segments (the /vision/segments message)."""
+        return SegmentSet(self.segments, self.labels, self.support)
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentSet:
+    """Stage 1's segments of one frame as stage 2 takes them: end points, classes and the
+    corridor axis each supports (the layout of /vision/segments, docs/ARCHITECTURE.md)."""
+
+    lines_px: np.ndarray   # (N, 4) float64 undistorted px: u0, v0, u1, v1
+    labels: np.ndarray     # (N,) int8 SegmentClass
+    support: np.ndarray    # (N,) int8 Axis the segment supports (-1: none)
+
+    def __post_init__(self) -> None:
+        n = len(self.lines_px)
+        if np.shape(self.lines_px) != (n, 4) or np.shape(self.labels) != (n,) or \
+                np.shape(self.support) != (n,):
+            raise InvalidSegmentsError(
+                f"segments {np.shape(self.lines_px)}, labels {np.shape(self.labels)} and "
+                f"support {np.shape(self.support)} must be (N, 4), (N,) and (N,)")
+
+    def __len__(self) -> int:
+        return len(self.lines_px)
 
 
 @dataclass(frozen=True)
@@ -237,7 +290,8 @@ class CorridorResult:
     """
 
     ok: bool
-    reason: str
+    reason: FailureReason | None
+    detail: str
     rotation: np.ndarray | None
     vanishing_point: tuple[float, float] | None
     lateral: float | None
@@ -256,3 +310,10 @@ class CorridorResult:
     @property
     def n_segments(self) -> int:
         return len(self.segments)
+
+    @property
+    def failure(self) -> str:
+        """The reason and its figures as one line ("" when ok)."""
+        if self.reason is None:
+            return ""
+        return f"{self.reason.value} ({self.detail})" if self.detail else self.reason.value

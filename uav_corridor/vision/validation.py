@@ -23,10 +23,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from uav_corridor.vision.camera import CameraModel
+from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.estimator import CorridorEstimator
 from uav_corridor.vision.synthetic import CorridorScene, render_corridor
-from uav_corridor.vision.types import EstimatorParams
+from uav_corridor.vision.types import EstimatorParams, FailureReason
 
 SUCCESS_ROTATION_DEG = 3.0
 SUCCESS_OFFSET = 0.15
@@ -53,7 +53,7 @@ class Case:
 class CaseResult:
     case: Case
     ok: bool
-    reason: str
+    reason: FailureReason | None
     rotation_error_deg: float   # nan when no rotation
     vp_error_px: float          # nan when no VP
     y_error: float              # estimate - truth, nan when no pose
@@ -189,7 +189,7 @@ class YudImageScore:
     image: str
     errors_deg: tuple[float, float, float]   # per ground-truth direction
     ok: bool
-    reason: str
+    reason: FailureReason | None
     ms: float
 
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from uav_corridor.vision.types import Axis, RansacParams, SegmentClass
+from uav_corridor.vision.types import Axis, FailureReason, RansacParams, SegmentClass
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,7 +48,8 @@ class ManhattanFit:
     inliers: tuple[int, int, int]      # per Axis AHEAD, LEFT, UP
     residuals_rad: tuple[float, float, float]
     support_fraction: float            # length fraction of segments supporting the frame
-    reason: str                        # "" when the frame is usable for the corridor
+    reason: FailureReason | None       # None when the frame is usable for the corridor
+    detail: str = ""
 
 
 def plane_normals(points: np.ndarray) -> np.ndarray:
@@ -214,7 +215,7 @@ class ManhattanSearch:
         params = self.params
         frames = self.hypotheses(normals, weights, labels)
         if frames.shape[1] == 0:
-            return _no_frame(n, "no vanishing point hypothesis (degenerate segments)")
+            return _no_frame(n, FailureReason.NO_HYPOTHESIS, "degenerate segments")
         if n > params.score_segments:          # rank on the longest segments only
             longest = np.argpartition(-weights, params.score_segments)[: params.score_segments]
             scores = self.score(normals[longest], weights[longest], frames)
@@ -237,22 +238,24 @@ class ManhattanSearch:
         inliers, rms = axis_statistics(axis, resid, inl)
         if fraction < params.min_inlier_fraction:
             return ManhattanFit(None, support, inliers, rms, fraction,
-                                f"no Manhattan frame: {100 * fraction:.0f}% of the segment "
-                                "length supports one (min "
-                                f"{100 * params.min_inlier_fraction:.0f}%)")
+                                FailureReason.NO_MANHATTAN_FRAME,
+                                f"{100 * fraction:.0f}% of the segment length supports one "
+                                f"(min {100 * params.min_inlier_fraction:.0f}%)")
         if sum(k >= params.min_axis_inliers for k in inliers) < 2:
             return ManhattanFit(None, support, inliers, rms, fraction,
-                                "degenerate geometry: fewer than two directions observed")
-        reason = ""
+                                FailureReason.DEGENERATE_GEOMETRY,
+                                "fewer than two directions observed")
+        reason, detail = None, ""
         corridor_angle = math.acos(min(1.0, float(rotation[2, 0])))
         if inliers[Axis.AHEAD] < params.min_axis_inliers:
-            reason = (f"no finite VP: {inliers[Axis.AHEAD]} segments converge ahead "
+            reason = FailureReason.NO_FINITE_VP
+            detail = (f"{inliers[Axis.AHEAD]} segments converge ahead "
                       f"(min {params.min_axis_inliers})")
         elif corridor_angle > params.max_corridor_angle_rad:
-            reason = (f"no finite VP: the corridor axis is {math.degrees(corridor_angle):.0f} "
-                      f"deg from the optical axis (max "
-                      f"{math.degrees(params.max_corridor_angle_rad):.0f})")
-        return ManhattanFit(rotation, support, inliers, rms, fraction, reason)
+            reason = FailureReason.NO_FINITE_VP
+            detail = (f"the corridor axis is {math.degrees(corridor_angle):.0f} deg from the "
+                      f"optical axis (max {math.degrees(params.max_corridor_angle_rad):.0f})")
+        return ManhattanFit(rotation, support, inliers, rms, fraction, reason, detail)
 
 
 def axis_statistics(axis: np.ndarray, resid: np.ndarray, inl: np.ndarray
@@ -265,6 +268,6 @@ def axis_statistics(axis: np.ndarray, resid: np.ndarray, inl: np.ndarray
     return (counts[0], counts[1], counts[2]), (rms[0], rms[1], rms[2])
 
 
-def _no_frame(n: int, reason: str) -> ManhattanFit:
+def _no_frame(n: int, reason: FailureReason, detail: str) -> ManhattanFit:
     return ManhattanFit(None, np.full(n, Axis.NONE, np.int8), (0, 0, 0),
-                        (math.nan, math.nan, math.nan), 0.0, reason)
+                        (math.nan, math.nan, math.nan), 0.0, reason, detail)
