@@ -140,7 +140,7 @@ def test_missing_and_empty_bags(tmp_path: Path) -> None:
     with pytest.raises(BagFormatError, match="no bag at"):
         BagReader(tmp_path / "nothing")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(BagFormatError, match=r"holds no \.mcap files"):
+    with pytest.raises(BagFormatError, match=r"holds no \.mcap or \.db3 files"):
         BagReader(tmp_path / "empty")
 
 

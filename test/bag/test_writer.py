@@ -97,7 +97,7 @@ def test_header_stamp_from_cdr(sec: int, nanosec: int) -> None:
 
 
 def test_channel_metadata_holds_qos_and_type_hash(tmp_path: Path) -> None:
-    from uav_corridor.bag.qos import profiles_to_yaml
+    from uav_corridor.ros.bag_qos import profiles_to_yaml
 
     path = tmp_path / "q.mcap"
     with BagWriter(path) as writer:

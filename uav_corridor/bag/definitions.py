@@ -153,7 +153,25 @@ def message_definition(type_name: str) -> str:
                 out += f"\n{SEPARATOR}\nMSG: {dep}\n" + expand(dep, depth + 1)
         return out
 
-    return expand(normalize_type_name(type_name), 0)
+    full = normalize_type_name(type_name)
+    try:
+        return expand(full, 0)
+    except DefinitionNotFoundError:
+        known = _typestore_definition(full)
+        if known is None:
+            raise
+        return known
+
+
+def _typestore_definition(type_name: str) -> str | None:
+    """A type that is not installed here (tf2_msgs: no PyPI wheel) but that `rosbags`' Jazzy
+    type store knows: its generated definition (same layout, no comments), else None."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if type_name not in store.types:
+        return None
+    return str(store.generate_msgdef(type_name, ros_version=2)[0])
 
 
 @cache
@@ -165,7 +183,11 @@ def type_hash(type_name: str) -> str:
         path = package_share_dir(package) / namespace / f"{name}.json"
         hashes = json.loads(path.read_text()).get("type_hashes", [])
     except (OSError, ValueError, DefinitionNotFoundError):
-        return ""
+        if _typestore_definition(full) is None:
+            return ""
+        from rosbags.typesys import Stores, get_typestore
+
+        return str(get_typestore(Stores.ROS2_JAZZY).hash_rihs01(full))
     for entry in hashes:
         if entry.get("type_name") == full:
             return str(entry.get("hash_string", ""))

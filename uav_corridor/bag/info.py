@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from uav_corridor.bag.reader import BagSummary
+from uav_corridor.bag.gaps import RecordingHealth
+from uav_corridor.bag.records import BagSummary
 
 _LABEL = 19
 
@@ -26,6 +27,17 @@ def format_time(t_ns: int) -> str:
     return f"{date}.{nsec:09d} ({sec}.{nsec:09d})"
 
 
+def compression_text(summary: BagSummary) -> str:
+    """"zstd (12 chunks)"; rosbag2's message/file compression first when the bag has it:
+    "zstd per message; chunks none (3 chunks)", "zstd per file; chunks ..."."""
+    chunks = (f"{', '.join(summary.compression) or 'none'} ({summary.chunk_count} chunks)"
+              if summary.chunk_count or summary.storage_id == "mcap" else "")
+    if summary.compression_mode in ("message", "file"):
+        own = f"{summary.compression_format or 'zstd'} per {summary.compression_mode}"
+        return f"{own}; chunks {chunks}" if chunks else own
+    return chunks or "none"
+
+
 def format_summary(summary: BagSummary) -> str:
     """The multi-line `bag info` report of a summary."""
     def line(label: str, value: str) -> str:
@@ -37,14 +49,13 @@ def format_summary(summary: BagSummary) -> str:
     duration_s = summary.duration_ns * 1e-9
     lines += [
         line("Bag size", human_size(summary.size_bytes)),
-        line("Storage id", "mcap"),
+        line("Storage id", summary.storage_id or "mcap"),
         line("ROS Distro", summary.ros_distro or "unknown"),
         line("Duration", f"{duration_s:.9f}s"),
         line("Start", format_time(summary.start_ns) if summary.message_count else "-"),
         line("End", format_time(summary.end_ns) if summary.message_count else "-"),
         line("Messages", str(summary.message_count)),
-        line("Compression", f"{', '.join(summary.compression) or 'none'} "
-                            f"({summary.chunk_count} chunks)"),
+        line("Compression", compression_text(summary)),
     ]
     width = max((len(t.name) for t in summary.topics), default=0)
     type_width = max((len(t.type_name) for t in summary.topics), default=0)
@@ -55,6 +66,10 @@ def format_summary(summary: BagSummary) -> str:
         lines.append(line("Topic information", text) if i == 0 else " " * _LABEL + text)
     if not summary.topics:
         lines.append(line("Topic information", ""))
+    health = RecordingHealth.from_custom_data(summary.custom_data)
+    if health is not None:
+        lines.append(line("Recording", health.summary_line()))
+        lines += [" " * _LABEL + text for text in health.topic_lines()]
     if summary.problems:
         lines.append(line("Problems", summary.problems[0]))
         lines += [" " * _LABEL + p for p in summary.problems[1:]]

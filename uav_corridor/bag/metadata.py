@@ -1,16 +1,25 @@
 """rosbag2's bag metadata (`metadata.yaml` of a bag directory, `rosbag2` record in each file).
 
-Version 9 of the layout (ROS 2 Jazzy): per topic its name, type, serialization format, the
-offered QoS profiles as a YAML string (see `uav_corridor.bag.qos`), the type hash and the
-message count; per file its path, start, duration and count. `ros2 bag info/play` reads a bag
-directory through this file; the copy inside each MCAP file (metadata record "rosbag2", key
-"serialized_metadata") lets a single file be opened on its own.
+Version 9 of the layout, exactly as rosbag2 on Jazzy encodes and decodes it
+(`rosbag2_storage/yaml.hpp`, `qos.cpp`): per topic its name, type, serialization format, the
+offered QoS profiles as a YAML *list* of mappings (version 9; up to version 8 it was one YAML
+string), the type description hash and the message count; per file its path, start,
+duration and count; compression format and mode, `custom_data` (string -> string) and the
+ROS distro. The MCAP *channel* metadata keeps `offered_qos_profiles` as a YAML string (that
+did not change in version 9), so a topic carries its profiles as that string
+(`uav_corridor.ros.bag_qos.profiles_to_yaml`) and `bag_metadata` turns it into the list.
+
+`ros2 bag info/play` reads a bag directory through `metadata.yaml`; the copy inside each MCAP
+file (metadata record "rosbag2", key "serialized_metadata", bare mapping) lets a single file
+be opened on its own. `parse_metadata` reads both, version 4 to 9, leniently (a reader
+should open what it can); test/bag/rosbag2_jazzy.py checks what we write against rosbag2's
+own strict rules.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +32,13 @@ ROS_DISTRO = "jazzy"
 STORAGE_ID = "mcap"
 METADATA_FILE = "metadata.yaml"
 METADATA_RECORD = "rosbag2"
+#: custom_data key of who wrote the bag
+RECORDED_BY = "recorded_by"
 
 
 @dataclass(frozen=True)
 class TopicRecord:
-    """What the metadata says about one topic."""
+    """What the metadata says about one topic (QoS as the channel's YAML string)."""
 
     name: str
     type_name: str
@@ -47,8 +58,34 @@ class FileRecord:
     message_count: int
 
 
-def bag_metadata(topics: Sequence[TopicRecord], files: Sequence[FileRecord]
-                 ) -> dict[str, Any]:
+@dataclass(frozen=True)
+class BagInfo:
+    """The parts of a bag's metadata a reader needs (from metadata.yaml or a file record)."""
+
+    version: int = 0
+    storage_identifier: str = ""
+    relative_file_paths: tuple[str, ...] = ()
+    #: "" (none), "zstd", or another compressor name
+    compression_format: str = ""
+    #: "" (none), "message" (each message's CDR compressed) or "file" (whole files)
+    compression_mode: str = ""
+    ros_distro: str = ""
+    custom_data: Mapping[str, str] = field(default_factory=dict)
+
+
+def qos_list(offered_qos_profiles: str) -> list[Any]:
+    """The channel's QoS YAML string as the version-9 list ([] when no publisher was seen)."""
+    if not offered_qos_profiles.strip():
+        return []
+    try:
+        parsed = yaml.safe_load(offered_qos_profiles)
+    except yaml.YAMLError:
+        return []
+    return parsed if isinstance(parsed, list) else []
+
+
+def bag_metadata(topics: Sequence[TopicRecord], files: Sequence[FileRecord],
+                 custom_data: Mapping[str, str] | None = None) -> dict[str, Any]:
     """The `rosbag2_bagfile_information` mapping of a bag made of `files`."""
     starts = [f.start_ns for f in files if f.message_count]
     ends = [f.start_ns + f.duration_ns for f in files if f.message_count]
@@ -62,7 +99,7 @@ def bag_metadata(topics: Sequence[TopicRecord], files: Sequence[FileRecord]
         "topics_with_message_count": [
             {"topic_metadata": {"name": t.name, "type": t.type_name,
                                 "serialization_format": t.serialization_format,
-                                "offered_qos_profiles": t.offered_qos_profiles,
+                                "offered_qos_profiles": qos_list(t.offered_qos_profiles),
                                 "type_description_hash": t.type_hash},
              "message_count": t.message_count} for t in topics],
         # MCAP compresses chunks itself; rosbag2's file/message compression stays off.
@@ -73,7 +110,8 @@ def bag_metadata(topics: Sequence[TopicRecord], files: Sequence[FileRecord]
                    "starting_time": {"nanoseconds_since_epoch": f.start_ns},
                    "duration": {"nanoseconds": f.duration_ns},
                    "message_count": f.message_count} for f in files],
-        "custom_data": {"recorded_by": "uav_corridor"},
+        "custom_data": {RECORDED_BY: "uav_corridor",
+                        **{str(k): str(v) for k, v in (custom_data or {}).items()}},
         "ros_distro": ROS_DISTRO,
     }
 
@@ -92,26 +130,66 @@ def write_metadata_file(directory: Path, info: dict[str, Any]) -> None:
     tmp.replace(directory / METADATA_FILE)
 
 
-def read_file_list(directory: Path) -> list[str]:
-    """Relative paths of a bag directory's files, from metadata.yaml; raises BagFormatError."""
+def _text(node: Any) -> str:
+    return "" if node is None else str(node)
+
+
+def parse_metadata(text: str) -> BagInfo:
+    """A metadata text (wrapped or bare) as BagInfo; raises BagFormatError when it is not a
+    rosbag2 metadata mapping at all."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise BagFormatError(f"unreadable rosbag2 metadata: {exc}") from None
+    if isinstance(data, dict) and "rosbag2_bagfile_information" in data:
+        data = data["rosbag2_bagfile_information"]
+    if not isinstance(data, dict):
+        raise BagFormatError("rosbag2 metadata is not a mapping")
+    paths = data.get("relative_file_paths") or []
+    custom = data.get("custom_data") or {}
+    try:
+        version = int(data.get("version", 0))
+    except (TypeError, ValueError):
+        version = 0
+    return BagInfo(
+        version=version, storage_identifier=_text(data.get("storage_identifier")),
+        relative_file_paths=tuple(str(p) for p in paths) if isinstance(paths, list) else (),
+        compression_format=_text(data.get("compression_format")).lower(),
+        compression_mode=_text(data.get("compression_mode")).lower().replace("none", ""),
+        ros_distro=_text(data.get("ros_distro")),
+        custom_data={str(k): _text(v) for k, v in custom.items()}
+        if isinstance(custom, dict) else {})
+
+
+def read_metadata_file(directory: Path) -> BagInfo:
+    """A bag directory's metadata.yaml; raises BagFormatError when unreadable."""
     path = directory / METADATA_FILE
     try:
-        data = yaml.safe_load(path.read_text())
-        paths = data["rosbag2_bagfile_information"]["relative_file_paths"]
-    except (OSError, yaml.YAMLError, TypeError, KeyError) as exc:
+        info = parse_metadata(path.read_text())
+    except OSError as exc:
+        raise BagFormatError(f"cannot read {path}: {exc.strerror}") from None
+    except BagFormatError as exc:
         raise BagFormatError(f"cannot read {path}: {exc}") from None
-    if not isinstance(paths, list) or not all(isinstance(p, str) for p in paths):
+    if not info.relative_file_paths:
         raise BagFormatError(f"{path}: relative_file_paths is not a list of paths")
-    return paths
+    return info
 
 
-def metadata_from_record(data: dict[str, str]) -> dict[str, Any]:
-    """The mapping inside a file's `rosbag2` metadata record ({} when it has none)."""
+def read_file_list(directory: Path) -> list[str]:
+    """Relative paths of a bag directory's files, from metadata.yaml; raises BagFormatError."""
+    return list(read_metadata_file(directory).relative_file_paths)
+
+
+def metadata_from_record(data: Mapping[str, str]) -> BagInfo:
+    """What a file's `rosbag2` metadata record says (an empty BagInfo when it says nothing),
+    with the record's own ROS_DISTRO key (older writers) as the distro when the text has
+    none."""
     text = data.get("serialized_metadata", "")
-    if not text:
-        return {}
-    try:
-        parsed = yaml.safe_load(text)
-        return dict(parsed.get("rosbag2_bagfile_information", parsed))
-    except (yaml.YAMLError, AttributeError, TypeError, ValueError):
-        return {}
+    info = BagInfo()
+    if text:
+        try:
+            info = parse_metadata(text)
+        except BagFormatError:
+            info = BagInfo()
+    distro = info.ros_distro or data.get("ROS_DISTRO", "")
+    return replace(info, ros_distro=distro) if distro != info.ros_distro else info

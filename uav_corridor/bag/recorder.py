@@ -6,7 +6,9 @@ ones that appear later. `Recorder` takes serialized messages from subscription c
 stamps them (log time = receive time, publish time = header stamp when the type starts with
 a std_msgs/Header) and hands them to a `BagWriter` running on its own thread, so chunk
 compression and disk writes never delay the executor. The queue between them is bounded in
-bytes; a message that does not fit is dropped and counted, never silently lost.
+bytes; a message that does not fit is dropped and counted, never silently lost. The writer
+thread also counts each topic's gaps against its measured rate (`bag.gaps`, R9) and hands
+them, with the drops, to the bag's metadata.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 
 from uav_corridor.bag import definitions
 from uav_corridor.bag.errors import BagConfigError, BagError, BagWriteError
+from uav_corridor.bag.gaps import GapCounter, RecordingHealth, TopicGaps
 from uav_corridor.bag.writer import BagWriter, WriterOptions, check_output, header_stamp_ns
 
 
@@ -85,9 +88,18 @@ class Recorder:
 
     def __init__(self, path: str | Path, selection: TopicSelection,
                  options: WriterOptions | None = None,
-                 max_queue_bytes: int = 256 * 1024 * 1024) -> None:
+                 max_queue_bytes: int = 256 * 1024 * 1024, gap_factor: float = 3.0,
+                 gap_min_intervals: int = 20, gap_exclude_regex: str = "") -> None:
         self.selection = selection
         self.max_queue_bytes = max_queue_bytes
+        self.gap_factor, self.gap_min_intervals = gap_factor, gap_min_intervals
+        try:
+            self._gap_exclude = re.compile(gap_exclude_regex) if gap_exclude_regex else None
+        except re.error as exc:
+            raise BagConfigError(f"gap_exclude_regex '{gap_exclude_regex}' is not a valid "
+                                 f"regex: {exc}") from None
+        self._gaps: dict[str, GapCounter] = {}
+        self._dropped_by_topic: dict[str, int] = {}
         self.path = Path(path)
         self._options = options or WriterOptions()
         check_output(self.path, self._options)
@@ -110,17 +122,22 @@ class Recorder:
         return topic not in self._stamped and self.selection.matches(topic)
 
     def add_topic(self, topic: str, type_name: str, offered_qos_profiles: str = "",
-                  type_hash: str = "") -> None:
+                  type_hash: str = "", stamped: bool | None = None) -> None:
         """Start recording a topic; raises DefinitionNotFoundError / UnknownMessageTypeError
-        here (not on the writer thread) when the type cannot be recorded."""
-        stamped = definitions.has_header(definitions.message_class(type_name))
+        here (not on the writer thread) when the type cannot be recorded. `stamped` (the
+        type starts with a Header) is looked up from the installed class unless given: a
+        type that is not installed (tf2_msgs) can be recorded from its bytes that way."""
+        if stamped is None:
+            stamped = definitions.has_header(definitions.message_class(type_name))
         definitions.message_definition(type_name)
         with self._lock:
             if self._closed:
                 return
             if self._writer is None:
-                self._writer = BagWriter(self.path, self._options)
+                self._writer = BagWriter(self.path, self._options, self._custom_data)
             self._stamped[topic] = stamped
+            if self._gap_exclude is None or not self._gap_exclude.search(topic):
+                self._gaps[topic] = GapCounter(self.gap_factor, self.gap_min_intervals)
         self._queue.put(("topic", topic, type_name, offered_qos_profiles, type_hash or None))
 
     def record(self, topic: str, data: bytes, receive_time_ns: int) -> bool:
@@ -138,6 +155,7 @@ class Recorder:
             self._received += 1
             if self._queued_bytes + len(data) > self.max_queue_bytes:
                 self._dropped += 1
+                self._dropped_by_topic[topic] = self._dropped_by_topic.get(topic, 0) + 1
                 return False
             self._queued_bytes += len(data)
         self._queue.put((topic, data, receive_time_ns, publish_ns))
@@ -148,6 +166,26 @@ class Recorder:
             files = tuple(self._writer.files) if self._writer else ()
             return RecorderStats(self._received, self._written, self._dropped,
                                  self._queued_bytes, files)
+
+    def health(self) -> RecordingHealth:
+        """Gaps (of what was written) and drops per recorded topic, so far."""
+        with self._lock:
+            dropped = dict(self._dropped_by_topic)
+            counters = dict(self._gaps)
+            recorded = sorted(self._stamped)
+        topics = []
+        for topic in recorded:
+            counter = counters.get(topic)
+            if counter is None and not dropped.get(topic):
+                continue  # not judged for gaps (gap_exclude_regex) and nothing dropped
+            topics.append(TopicGaps(
+                topic, counter.messages if counter else 0, counter.rate_hz if counter else 0.0,
+                counter.gaps if counter else 0,
+                counter.longest_gap_ns * 1e-9 if counter else 0.0, dropped.get(topic, 0)))
+        return RecordingHealth(tuple(topics), self.gap_factor)
+
+    def _custom_data(self) -> dict[str, str]:
+        return self.health().to_custom_data()
 
     @property
     def error(self) -> BagError | None:
@@ -188,6 +226,10 @@ class Recorder:
                     self._written += 1
                 else:
                     self._dropped += 1
+                    self._dropped_by_topic[topic] = self._dropped_by_topic.get(topic, 0) + 1
+            counter = self._gaps.get(topic)
+            if written and counter is not None:
+                counter.add(log_ns if publish_ns is None else publish_ns)
             self._guard(writer.flush_stale)
 
     def _guard(self, action: Callable[..., Any], *args: Any) -> bool:

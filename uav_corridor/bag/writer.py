@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import struct
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -28,7 +29,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from mcap.writer import Writer as McapWriter
 
 from uav_corridor import __version__
-from uav_corridor.bag import definitions
+from uav_corridor.bag import definitions, serialization
 from uav_corridor.bag.errors import BagConfigError, BagWriteError
 from uav_corridor.bag.metadata import (
     METADATA_RECORD,
@@ -166,8 +167,12 @@ class _OpenFile:
 class BagWriter:
     """Writes serialized (CDR) messages to a bag; not thread-safe (one writer thread)."""
 
-    def __init__(self, path: str | Path, options: WriterOptions | None = None) -> None:
+    def __init__(self, path: str | Path, options: WriterOptions | None = None,
+                 custom_data: Callable[[], Mapping[str, str]] | None = None) -> None:
+        """`custom_data` is asked for the metadata's custom_data each time a file's
+        metadata is written (at each split and at the end)."""
         self.options = options or WriterOptions()
+        self._custom_data = custom_data
         self.path = Path(path)
         self.single_file = self.path.suffix == ".mcap"
         check_output(self.path, self.options)
@@ -238,12 +243,10 @@ class BagWriter:
     def write_message(self, topic: str, message: Any, log_time_ns: int,
                       publish_time_ns: int | None = None) -> None:
         """Serialize a message object (rclpy) and write it, adding its topic on first use."""
-        from rclpy.serialization import serialize_message
-
         cls = type(message)
         if topic not in self._topics:
             self.add_topic(topic, definitions.type_name_of(cls))
-        data = serialize_message(message)
+        data = serialization.serialize(message)
         if publish_time_ns is None and definitions.has_header(cls):
             publish_time_ns = header_stamp_ns(data)
         self.write(topic, data, log_time_ns, publish_time_ns)
@@ -334,7 +337,7 @@ class BagWriter:
         topics = [TopicRecord(t.name, t.type_name, t.qos_yaml, t.type_hash,
                               only.counts.get(t.name, 0) if only else t.count)
                   for t in self._topics.values()]
-        return bag_metadata(topics, files)
+        return bag_metadata(topics, files, self._custom_data() if self._custom_data else None)
 
     def _finish_file(self, f: _OpenFile) -> None:
         record = f.record(self._root)
