@@ -22,3 +22,5 @@ bag_player:
     delay_s: 0.5
     # shut the node's context down at the end of the bag
     exit_when_done: true
+    # offer this reliability on every topic instead of the recorded one ('' = as recorded); 'reliable' also serves reliable subscribers (RViz's default) the topics recorded best effort (mocap, camera) (one of: , reliable, best_effort)
+    reliability_override: ''

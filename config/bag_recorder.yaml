@@ -30,3 +30,13 @@ bag_recorder:
     max_queue_bytes: 268435456
     # history depth of each recording subscription (range 1 .. inf)
     qos_depth: 100
+    # take messages serialized, as DDS delivers them, and write those bytes (false: deserialize and serialize again, only to measure what raw saves)
+    raw_subscriptions: true
+    # an interval longer than this many periods of a topic's measured rate is a gap (counted per topic) (range 1.0 .. inf)
+    gap_factor: 3.0
+    # intervals a topic needs before its gaps are judged (range 2 .. inf)
+    gap_min_intervals: 20
+    # fixed transforms written once to /tf_static (tf2_msgs/TFMessage), each 'parent child x y z qx qy qz qw'; default: the camera mount
+    static_transforms: [base_link camera_optical_frame 0.05 0 0 -0.5 0.5 -0.5 0.5]
+    # topics whose gaps are not counted (event-driven ones)
+    gap_exclude_regex: /(rosout|parameter_events|phase|contact|tf_static)$

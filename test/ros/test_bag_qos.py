@@ -7,9 +7,8 @@ import yaml
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from uav_corridor.bag import qos as bag_qos
 from uav_corridor.bag.errors import BagFormatError
-from uav_corridor.ros import qos
+from uav_corridor.ros import bag_qos, qos
 
 PROFILES = {"SENSOR_DATA": qos.SENSOR_DATA, "MOCAP": qos.MOCAP, "STATE": qos.STATE,
             "COMMAND": qos.COMMAND, "LATCHED": qos.LATCHED}

@@ -14,10 +14,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import String
 
-from uav_corridor.bag.qos import profiles_from_yaml
+from uav_corridor.bag import tf_static
 from uav_corridor.bag.reader import BagReader
 from uav_corridor.ros import qos
+from uav_corridor.ros.bag_qos import profiles_from_yaml
 from uav_corridor.ros.bag_recorder import BagRecorder
+from uav_corridor.ros.static_frames import DEFAULT_CAMERA_MOUNT
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.tools.samples.messages import image_message, pose_message
 
@@ -48,11 +50,21 @@ def test_topics_that_appear_later_are_recorded_with_their_runtime_type(
         msg.vector.y = float(i)
         pub.publish(msg)
         other.publish(String(data="not recorded"))
-    assert spin_until(lambda: recorder.recorder.stats().received >= 5, 10)
+    assert spin_until(lambda: recorder.recorder.stats().received >= 5 + 1, 10)  # + tf_static
     _stop(executor, recorder)
-    summary = BagReader(tmp_path / "late").summary()
+    reader = BagReader(tmp_path / "late")
+    summary = reader.summary()
     assert [(t.name, t.type_name, t.message_count) for t in summary.topics] == [
-        ("/late/offset", "geometry_msgs/msg/Vector3Stamped", 5)]
+        ("/late/offset", "geometry_msgs/msg/Vector3Stamped", 5),
+        ("/tf_static", "tf2_msgs/msg/TFMessage", 1)]
+    # the camera mount, written with the first recorded message, readable without tf2_msgs
+    (static,) = [m for m in reader.messages() if m.topic == "/tf_static"]
+    assert tf_static.read_tf_message(static.data) == [tf_static.parse_transform(
+        DEFAULT_CAMERA_MOUNT)]
+    assert static.log_time_ns <= min(m.log_time_ns for m in reader.messages())
+    (tf_topic,) = [t for t in summary.topics if t.name == "/tf_static"]
+    (offered,) = profiles_from_yaml(tf_topic.offered_qos_profiles)
+    assert offered.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
 
 def test_latched_topic_is_requested_transient_local_and_its_last_message_recorded(
@@ -62,9 +74,10 @@ def test_latched_topic_is_requested_transient_local_and_its_last_message_recorde
     pub = source.create_publisher(String, "/latched/phase", qos.LATCHED)
     pub.publish(String(data="hover"))  # before the recorder exists
     recorder = _recorder(executor, tmp_path / "latched.mcap", topics=["/latched/phase"])
-    assert spin_until(lambda: recorder.recorder.stats().received >= 1, 10)
+    assert spin_until(lambda: recorder.recorder.stats().received >= 1 + 1, 10)  # + tf_static
     _stop(executor, recorder)
-    (topic,) = BagReader(tmp_path / "latched.mcap").summary().topics
+    (topic,) = [t for t in BagReader(tmp_path / "latched.mcap").summary().topics
+                if t.name == "/latched/phase"]
     (offered,) = profiles_from_yaml(topic.offered_qos_profiles)
     assert offered.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert [m.message.data for m in BagReader(tmp_path / "latched.mcap").read()] == ["hover"]
@@ -85,6 +98,9 @@ def test_diagnostics_report_what_was_written(executor: Any, spin_until: Any,
             for status in report.status:
                 values = {kv.key: kv.value for kv in status.values}
                 if status.name == "bag_recorder" and int(values.get("written", 0)) >= 3:
+                    # R9: the gap and drop figures ride along (a 3-message topic has no rate)
+                    assert (values["gaps"], values["dropped"]) == ("0", "0")
+                    assert "longest gap s" in values and "gaps" in status.message
                     return int(values["written"])
         return 0
 
@@ -155,4 +171,5 @@ def test_recorder_killed_hard_leaves_complete_chunks_readable(
     assert summary.problems and "truncated" in summary.problems[0]
     counts = {t.name: t.message_count for t in summary.topics}
     assert counts.get("/proc/image", 0) > 0 and counts.get("/proc/pose", 0) > 0
-    assert sum(1 for _ in reader.read()) == summary.message_count
+    # every message decodes but /tf_static, whose type (tf2_msgs) is not installed here
+    assert sum(1 for _ in reader.read()) == summary.message_count - counts["/tf_static"]

@@ -12,10 +12,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from uav_corridor.bag import definitions
-from uav_corridor.bag.qos import profiles_from_yaml
 from uav_corridor.bag.reader import BagReader
 from uav_corridor.ros import qos
 from uav_corridor.ros.bag_player import BagPlayer
+from uav_corridor.ros.bag_qos import profiles_from_yaml
 from uav_corridor.ros.bag_recorder import BagRecorder
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.tools.samples.messages import project_messages
@@ -72,7 +72,7 @@ def test_every_type_recorded_live_and_played_back_arrives_equal_in_order(
     reader = BagReader(bag)
     summary = reader.summary()
     assert not summary.problems
-    recorded = {t.name: t for t in summary.topics}
+    recorded = {t.name: t for t in summary.topics if t.name != "/tf_static"}  # camera mount
     assert set(recorded) == {PREFIX + t for t in sent}
     for topic, msgs in sent.items():
         info = recorded[PREFIX + topic]

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uav_corridor.bag import definitions
 from uav_corridor.bag.errors import BagError
 from uav_corridor.bag.player import Playback, PlaybackEvent, PlaybackOptions, ReadAhead
-from uav_corridor.bag.qos import offer_for_recorded, profiles_from_yaml
 from uav_corridor.ros import qos, topics
+from uav_corridor.ros.bag_qos import offer_for_recorded, profiles_from_yaml
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
@@ -48,6 +49,11 @@ class BagPlayerConfig:
     delay_s: float = param(0.5, "wait after creating the publishers before playing, so "
                                 "subscribers are discovered", min=0.0, unit="s")
     exit_when_done: bool = param(True, "shut the node's context down at the end of the bag")
+    reliability_override: str = param(
+        "", "offer this reliability on every topic instead of the recorded one ('' = as "
+            "recorded); 'reliable' also serves reliable subscribers (RViz's default) the "
+            "topics recorded best effort (mocap, camera)", choices=("", "reliable",
+                                                                    "best_effort"))
 
 
 class BagPlayer(Node):
@@ -94,6 +100,8 @@ class BagPlayer(Node):
         except BagError as exc:
             self.get_logger().warn(f"'{topic}': {exc}; offering the default QoS")
             profile = offer_for_recorded([])
+        if self.config.reliability_override:
+            profile.reliability = ReliabilityPolicy[self.config.reliability_override.upper()]
         self._outputs[topic] = self.create_publisher(cls, topic, profile)
         self.get_logger().info(f"playing {definitions.normalize_type_name(type_name)} on "
                                f"'{topic}'")

@@ -17,14 +17,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.type_hash import TypeHash
 
-from uav_corridor.bag import definitions
+from uav_corridor.bag import definitions, serialization, tf_static
 from uav_corridor.bag.errors import BagError
-from uav_corridor.bag.qos import profiles_to_yaml, request_for_offers
 from uav_corridor.bag.recorder import Recorder, TopicSelection
 from uav_corridor.bag.writer import COMPRESSIONS, WriterOptions
+from uav_corridor.ros.bag_qos import profiles_to_yaml, request_for_offers
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
+from uav_corridor.ros.static_frames import DEFAULT_CAMERA_MOUNT
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
 
@@ -52,6 +53,18 @@ class BagRecorderConfig:
     max_queue_bytes: int = param(256 << 20, "messages waiting for the writer thread beyond this "
                                             "are dropped (counted)", min=1 << 20, unit="bytes")
     qos_depth: int = param(100, "history depth of each recording subscription", min=1)
+    raw_subscriptions: bool = param(True, "take messages serialized, as DDS delivers them, "
+                                          "and write those bytes (false: deserialize and "
+                                          "serialize again, only to measure what raw saves)")
+    gap_factor: float = param(3.0, "an interval longer than this many periods of a topic's "
+                                   "measured rate is a gap (counted per topic)", min=1.0)
+    gap_min_intervals: int = param(20, "intervals a topic needs before its gaps are judged",
+                                   min=2)
+    static_transforms: tuple[str, ...] = param(
+        (DEFAULT_CAMERA_MOUNT,), "fixed transforms written once to /tf_static (tf2_msgs/"
+        "TFMessage), each 'parent child x y z qx qy qz qw'; default: the camera mount")
+    gap_exclude_regex: str = param("/(rosout|parameter_events|phase|contact|tf_static)$",
+                                   "topics whose gaps are not counted (event-driven ones)")
 
 
 class BagRecorder(Node):
@@ -65,15 +78,24 @@ class BagRecorder(Node):
             output, TopicSelection(c.topics, c.regex, c.exclude_regex, c.all_topics,
                                    c.include_hidden),
             WriterOptions(c.compression, c.chunk_size_bytes, c.max_chunk_age_s,
-                          c.max_bag_size_bytes, c.max_bag_duration_s), c.max_queue_bytes)
+                          c.max_bag_size_bytes, c.max_bag_duration_s), c.max_queue_bytes,
+            c.gap_factor, c.gap_min_intervals, c.gap_exclude_regex)
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
         self._recording: dict[str, Any] = {}
         self._skipped: set[str] = set()
+        self._static = [tf_static.parse_transform(t) for t in c.static_transforms]
         self._timer = self.create_timer(c.discovery_period_s, self.discover)
         if self.recorder.selection.empty:
             self.get_logger().warn("nothing to record: set topics, regex or all_topics")
         else:
             self.get_logger().info(f"recording to {self.recorder.path}")
+        # the first look at the graph once spinning, not in the constructor: the bag file is
+        # created only where run_node handles Ctrl-C (a SIGINT during construction used to
+        # escape it and leave a bag without summary)
+        self._first_look = self.create_timer(0.01, self._discover_once)
+
+    def _discover_once(self) -> None:
+        self._first_look.cancel()
         self.discover()
 
     def discover(self) -> None:
@@ -99,12 +121,16 @@ class BagRecorder(Node):
                 continue
             qos: QoSProfile = request_for_offers([i.qos_profile for i in infos],
                                                  self.config.qos_depth)
+            raw = self.config.raw_subscriptions
             self._recording[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+                cls, topic, lambda data, t=topic, r=raw: self._on_message(
+                    t, data if r else serialization.serialize(data)), qos, raw=raw)
             self.get_logger().info(f"recording '{topic}' ({types[0]})")
 
     def _on_message(self, topic: str, data: bytes) -> None:
         now_ns = self.get_clock().now().nanoseconds
+        if self._static:  # with the first message: the clock is running by then
+            self._write_static(now_ns)
         try:
             if not self.recorder.record(topic, data, now_ns):
                 self.diagnostics.health.count("messages dropped")
@@ -116,18 +142,31 @@ class BagRecorder(Node):
             return
         self.diagnostics.health.tick(topic, self.diagnostics.now_s())
 
+    def _write_static(self, now_ns: int) -> None:
+        transforms, self._static = self._static, []
+        if tf_static.TOPIC in self.recorder.topics:
+            return  # a publisher of the graph's own /tf_static is recorded instead
+        self.recorder.add_topic(tf_static.TOPIC, tf_static.TYPE_NAME, tf_static.QOS_YAML,
+                                tf_static.type_hash(), stamped=False)
+        self.recorder.record(tf_static.TOPIC, tf_static.tf_message_cdr(transforms, now_ns),
+                             now_ns)
+
     def _status(self, now_s: float) -> tuple[Level, str, dict[str, str]]:
         stats = self.recorder.stats()
+        health = self.recorder.health()
         extra = {"topics": str(len(self.recorder.topics)), "written": str(stats.written),
-                 "dropped": str(stats.dropped), "queued bytes": str(stats.queued_bytes),
+                 **health.figures(), "dropped": str(stats.dropped),
+                 "queued bytes": str(stats.queued_bytes),
                  "file": str(stats.files[-1]) if stats.files else ""}
+        extra.update({f"gaps {line.split(':', 1)[0]}": line.split(": ", 1)[1]
+                      for line in health.topic_lines()})
         if self.recorder.error is not None:
             return Level.ERROR, f"bag write failed: {self.recorder.error}", extra
         if self.recorder.selection.empty:
             return Level.WARN, "nothing to record (no topics, regex or all_topics)", extra
         if stats.dropped:
             return Level.WARN, f"{stats.dropped} messages dropped", extra
-        return Level.OK, "recording", extra
+        return Level.OK, f"recording ({health.summary_line()})", extra
 
     def destroy_node(self) -> None:
         """Finish the bag (summary, metadata) before the node goes away."""
@@ -135,7 +174,8 @@ class BagRecorder(Node):
         if stats.files:
             self.get_logger().info(f"wrote {stats.written} of {stats.received} received "
                                    f"messages to {self.recorder.path} ({stats.dropped} "
-                                   "dropped by the writer queue)")
+                                   "dropped by the writer queue); "
+                                   f"{self.recorder.health().summary_line()}")
         super().destroy_node()
 
 
