@@ -9,6 +9,7 @@ unreadable inputs are one line and exit 2 (UsageError).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from typing import Any
 
@@ -54,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help="bag-time period of /clock (default 0.01)")
     play.add_argument("--delay", type=float, default=0.5, metavar="S",
                       help="wait for subscribers before playing (default 0.5)")
+    play.add_argument("--reliable", action="store_true",
+                      help="offer every topic reliable, so reliable subscribers (RViz's "
+                           "default) also get the topics recorded best effort")
     play.set_defaults(_bag=_play)
 
 
@@ -82,11 +86,9 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _parameters(values: dict[str, Any]) -> list[Any]:
-    from rclpy.parameter import Parameter
+    from uav_corridor.ros.parameters import parameter_overrides
 
-    # empty lists are left to the node's defaults (rclpy cannot type an empty list)
-    return [Parameter(name, value=value) for name, value in values.items()
-            if value != [] and value != ()]
+    return parameter_overrides(values)
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -106,8 +108,16 @@ def _record(args: argparse.Namespace) -> int:
         nodes.append(BagRecorder(parameter_overrides=params))
         return nodes[0]
 
-    code = run_node(make, ["uav-corridor bag record"])
+    # rclpy's SIGINT handler shuts the context down (spin returns, the bag is finished) and
+    # then calls Python's, whose KeyboardInterrupt came at any later bytecode, even after
+    # the bag was finished or at interpreter exit (exit status -2): Ctrl-C is rclpy's alone
+    previous = signal.signal(signal.SIGINT, lambda *_: None)
+    try:
+        code = run_node(make, ["uav-corridor bag record"])
+    finally:
+        signal.signal(signal.SIGINT, previous)
     if nodes:
+        nodes[0].recorder.close()  # idempotent: finished unless the interrupt came first
         stats = nodes[0].recorder.stats()
         where = ", ".join(str(f) for f in stats.files) or "nothing (no topic matched)"
         print(f"recorded {stats.written} messages to {where}"
@@ -126,7 +136,8 @@ def _play(args: argparse.Namespace) -> int:
         "bag_path": args.bag, "rate": args.rate, "loop": args.loop,
         "start_offset_s": args.start_offset, "topics": list(args.topics),
         "remap": list(args.remap), "publish_clock": not args.no_clock,
-        "clock_period_s": args.clock_period, "delay_s": args.delay, "exit_when_done": True})
+        "clock_period_s": args.clock_period, "delay_s": args.delay, "exit_when_done": True,
+        "reliability_override": "reliable" if args.reliable else ""})
     nodes: list[BagPlayer] = []
 
     def make() -> BagPlayer:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_corridor.bag.gaps import report_rows
 from uav_corridor.mission.flightlog import FlightLog
 from uav_corridor.mission.metrics import FlightMetrics, verdict_criteria
 
@@ -185,7 +186,8 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
     md += [f"| {c.name} | {_fmt(c.value, c.unit)} | {_fmt(c.limit, c.unit)} | "
            f"{'pass' if c.passed else 'FAIL'} |" for c in criteria]
     md += ["", "## Metrics", "", "| metric | value |", "| --- | --- |"]
-    md += [f"| {k} | {v} |" for k, v in metric_rows(metrics)]
+    rows = metric_rows(metrics) + report_rows(log.node_figures.get("bag_recorder", {}))
+    md += [f"| {k} | {v} |" for k, v in rows]
     if log.node_figures:
         md += ["", "## Nodes (last /diagnostics)", "", "| node | figures |", "| --- | --- |"]
         for node, values in sorted(log.node_figures.items()):
@@ -220,7 +222,7 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
                   "pass" if c.passed else "FAIL") for c in criteria]
     parts = [f"<h1>{html.escape(title)}</h1>", f"<p><b>Verdict: {html.escape(verdict)}</b></p>",
              table(crit_rows, ("criterion", "value", "limit", "")), "<h2>Metrics</h2>",
-             table(metric_rows(metrics), ("metric", "value"))]
+             table(rows, ("metric", "value"))]
     if log.node_figures:
         parts += ["<h2>Nodes</h2>", table([(n, "; ".join(f"{k}: {v}" for k, v in vals.items()))
                                            for n, vals in sorted(log.node_figures.items())],

@@ -1,6 +1,8 @@
 """Build the report's FlightLog from a recorded flight (an MCAP bag of the closed loop).
 
-Times are header stamps (sim time); the bag is read in-process without DDS.
+Times are header stamps (sim time); the bag is read in-process without DDS, MCAP or sqlite3
+(`uav_corridor.bag.reader`). The recorder's gap and drop figures (R9) come from the bag's
+metadata, which holds the final ones, and replace its last recorded /diagnostics figures.
 """
 
 from __future__ import annotations
@@ -11,16 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from uav_corridor.bag.reader import read_messages
+from uav_corridor.bag.gaps import RecordingHealth
+from uav_corridor.bag.reader import BagReader, read_messages
 from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.mission.flightlog import FlightLog, Series, phase_spans
 from uav_corridor.ros import topics
-from uav_corridor.ros.conversions import (
-    image_to_array,
-    joy_to_command,
-    odometry_to_estimate,
-    stamp_to_s,
-)
+from uav_corridor.ros.conversions.command import joy_to_command
+from uav_corridor.ros.conversions.image import image_to_array
+from uav_corridor.ros.conversions.odometry import odometry_to_estimate
+from uav_corridor.ros.conversions.stamps import stamp_to_s
 
 #: topics the report reads (resolved in the root namespace)
 REPORT_TOPICS = (*(f"/{t}" for t in (
@@ -94,6 +95,9 @@ def read_flight(bag: Path, corridor: CorridorGeometry,
         elif topic == topics.DIAGNOSTICS:
             for status in msg.status:
                 figures[status.name] = {kv.key: kv.value for kv in status.values}
+    health = RecordingHealth.from_custom_data(BagReader(bag).summary().custom_data)
+    if health is not None:
+        figures["bag_recorder"] = {**figures.get("bag_recorder", {}), **health.figures()}
     log = FlightLog(
         corridor=corridor, truth_position=truth_p.series(3), truth_velocity=truth_v.series(3),
         estimate_position=est_p.series(3), estimate_velocity=est_v.series(3),
