@@ -13,6 +13,10 @@
    Figures: replay speed (bag duration / wall time between the first and the last image
    arriving), frames the vision processed, and the in-process reader (`read_messages`, no
    DDS) as the baseline. Target: >= 10x real time.
+4. `--part storage`: this project's MCAP layer against `rosbags` (write/read throughput,
+   recovery of killed-recorder files; `tools/bench/bag_storage.py`).
+5. `--part recorder-cpu`: part 1 twice, bag_recorder with deserializing subscriptions and
+   with raw ones (its default): the recorder's CPU seconds for the same recording.
 """
 
 from __future__ import annotations
@@ -28,10 +32,17 @@ from typing import Any
 
 import numpy as np
 
+from uav_corridor.tools.bench.bag_frames import (
+    IMAGE_TOPIC,
+    INFO_TOPIC,
+    POSE_TOPIC,
+)
+from uav_corridor.tools.bench.bag_frames import camera_source as _camera_source
+from uav_corridor.tools.bench.bag_frames import image as _image
+
+PARTS = ("all", "storage", "recorder-cpu")
 TIMING_TARGET_MS = 5.0
 SPEED_TARGET = 10.0
-IMAGE_TOPIC, INFO_TOPIC, POSE_TOPIC = "/camera/image_raw", "/camera/camera_info", \
-    "/mocap/uav/pose"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="camera frames to cycle (from bags/corridor_flight.mcap)")
     parser.add_argument("--skip-vision", action="store_true",
                         help="skip part 3 (replay into the vision nodes)")
+    parser.add_argument("--part", choices=PARTS, default="all",
+                        help="all = parts 1-3; storage = ours vs rosbags; recorder-cpu = raw "
+                             "vs deserializing subscriptions")
 
 
 @dataclass
@@ -82,42 +96,6 @@ class _Ros:
         rclpy.try_shutdown(context=self.context)
 
 
-def _camera_source(count: int) -> tuple[list[np.ndarray], Any]:
-    """`count` camera frames and their CameraInfo: the sim-rendered corridor of the sample
-    bag (evenly spread over the flight) when it is there, else `samples.corridor_image`."""
-    from uav_corridor.bag.reader import read_messages
-    from uav_corridor.ros.conversions import image_to_array
-    from uav_corridor.tools.samples.messages import camera_info_message, corridor_image
-    from uav_corridor.util.paths import bags_dir
-
-    sample = bags_dir() / "corridor_flight.mcap"
-    if not sample.exists():
-        return ([_sensor_noise(corridor_image(i), i) for i in range(count)],
-                camera_info_message(0))
-    images, info = [], None
-    for topic, msg, _ in read_messages(sample, topics=[IMAGE_TOPIC, INFO_TOPIC]):
-        if topic == IMAGE_TOPIC:
-            images.append(image_to_array(msg))
-        else:
-            info = info or msg
-    picks = np.linspace(0, len(images) - 1, min(count, len(images))).round().astype(int)
-    return [_sensor_noise(images[i], seed) for seed, i in enumerate(picks)], info
-
-
-def _sensor_noise(image: np.ndarray, seed: int, sigma: float = 2.0) -> np.ndarray:
-    """A rendered frame with a real sensor's pixel noise: it compresses like a camera image
-    (2-3x with zstd), not like a flat rendering (30x)."""
-    noise = np.random.default_rng(seed).normal(0.0, sigma, image.shape)
-    return np.clip(image + noise, 0, 255).astype(np.uint8)
-
-
-def _image(frame: np.ndarray, t_ns: int) -> Any:
-    from uav_corridor.ros.conversions import array_to_image
-    from uav_corridor.tools.samples.messages import stamp
-
-    return array_to_image(frame, "bgr8", stamp(t_ns), "camera_optical_frame")
-
-
 def _pct(values: np.ndarray, unit: str = "ms") -> str:
     if not len(values):
         return "no samples"
@@ -127,7 +105,8 @@ def _pct(values: np.ndarray, unit: str = "ms") -> str:
 
 # --- 1. record ---------------------------------------------------------------------------------
 
-def _record(tmp: Path, args: argparse.Namespace, frames: list[np.ndarray]) -> Path:
+def _record(tmp: Path, args: argparse.Namespace, frames: list[np.ndarray],
+            label: str = "1. record", recorder_params: tuple[str, ...] = ()) -> Path:
     import psutil
 
     from uav_corridor.bag.reader import BagReader
@@ -135,10 +114,11 @@ def _record(tmp: Path, args: argparse.Namespace, frames: list[np.ndarray]) -> Pa
     from uav_corridor.ros.testing import NodeProcess
     from uav_corridor.tools.samples.messages import pose_message
 
-    bag = tmp / "recorded"
+    bag = tmp / f"recorded{len(list(tmp.glob('recorded*')))}"
     proc = NodeProcess("bag_recorder", ["-p", f"output:={bag}", "-p",
                                         f"regex:=^({IMAGE_TOPIC}|{POSE_TOPIC})$",
-                                        "-p", "discovery_period_s:=0.1"], log_dir=tmp)
+                                        "-p", "discovery_period_s:=0.1", *recorder_params],
+                       log_dir=tmp)
     ros = _Ros.start("bench_bag_source")
     images = ros.node.create_publisher(type(_image(frames[0], 0)), IMAGE_TOPIC,
                                        qos.SENSOR_DATA)
@@ -179,12 +159,13 @@ def _record(tmp: Path, args: argparse.Namespace, frames: list[np.ndarray]) -> Pa
     recorded = {t.name: t.message_count for t in summary.topics}
     cpu_s = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
     message_mb = sum(len(r.data) for r in BagReader(bag).messages()) / 1e6
-    print(f"1. record {elapsed:.1f} s: bag_recorder (exit {code}), "
+    print(f"{label} {elapsed:.1f} s: bag_recorder (exit {code}), "
           f"{message_mb / elapsed:.1f} MB/s of messages, "
           f"{summary.size_bytes / 1e6 / elapsed:.1f} MB/s to disk "
-          f"({', '.join(summary.compression)}), recorder CPU {100 * cpu_s / (elapsed + 1.5):.0f}%")
+          f"({', '.join(summary.compression)}), recorder CPU {100 * cpu_s / (elapsed + 1.5):.0f}%"
+          f" ({cpu_s:.2f} CPU s)")
     stamps: dict[str, list[int]] = {topic: [] for topic in counts}
-    for raw in BagReader(bag).messages():
+    for raw in BagReader(bag).messages(list(counts)):  # not the camera mount's /tf_static
         stamps[raw.topic].append(raw.publish_time_ns)
     for topic, sent in counts.items():
         got = recorded.get(topic, 0)
@@ -375,6 +356,16 @@ def run(args: argparse.Namespace) -> int:
         tmp = Path(tmp_dir)
         frames, info = _camera_source(args.frames)
         try:
+            if args.part == "storage":
+                from uav_corridor.tools.bench.bag_storage import compare
+
+                compare(tmp, args.bag_s, frames, info, _image)
+                return 0
+            if args.part == "recorder-cpu":
+                for raw in (False, True):
+                    _record(tmp, args, frames, f"5. record, raw_subscriptions {raw}:",
+                            ("-p", f"raw_subscriptions:={str(raw).lower()}"))
+                return 0
             bag = _record(tmp, args, frames)
             _timing(tmp, bag)
             minute = _minute_bag(tmp, args.bag_s, frames, info)
