@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 from uav_corridor.bag.reader import BagReader, read_messages
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.bag_player import BagPlayer
-from uav_corridor.ros.conversions import camera_info_to_model, image_to_array
+from uav_corridor.ros.conversions.image import camera_info_to_model, image_to_array
 from uav_corridor.ros.testing import node_parameters
 from uav_corridor.sim.config import SimConfig
 from uav_corridor.util.paths import bags_dir
@@ -139,3 +139,32 @@ def test_replay_into_the_vision_and_estimation_nodes(executor: Any, spin_until: 
     print(f"replayed velocity_observer: {len(speed_err)} odometry, median |v error| "
           f"{np.median(speed_err):.3f} m/s, p90 {np.percentile(speed_err, 90):.3f} m/s")
     assert float(np.median(speed_err)) < 0.1  # m/s, along a flight at up to ~1 m/s
+
+
+def test_every_channel_decodes_as_foxglove_does_and_the_camera_mount_is_in_tf_static() -> None:
+    """Foxglove parses ros2msg schemas and CDR itself (mcap-ros2-support is its Python
+    counterpart): every channel of the sample decodes, /tf_static included, and that
+    holds base_link -> camera_optical_frame exactly as the sim renders the camera."""
+    from collections import Counter
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from uav_corridor.ros.static_frames import camera_mount
+
+    counts: Counter[str] = Counter()
+    transforms = []
+    with SAMPLE.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            if channel.topic == "/tf_static":
+                transforms += decoded.transforms
+    summary = BagReader(SAMPLE).summary()
+    assert counts == {t.name: t.message_count for t in summary.topics}
+    (mount,) = transforms
+    expected = camera_mount(SimConfig().camera.offset_m, SimConfig().camera.tilt_rad)
+    assert (mount.header.frame_id, mount.child_frame_id) == ("base_link", "camera_optical_frame")
+    t, q = mount.transform.translation, mount.transform.rotation
+    assert (t.x, t.y, t.z) == pytest.approx(expected.translation_m)
+    assert (q.x, q.y, q.z, q.w) == pytest.approx(expected.rotation_xyzw)

@@ -7,7 +7,8 @@
    vehicle takes off in the MOCA room, hovers, then follows waypoints through the corridor
    entrance and down the corridor (mocap-based position control, so the recording does not
    depend on the vision). Recorded from the start of the waypoint phase: mocap poses, ground
-   truth, odometry, commands and the controller phase; log times are sim time.
+   truth, odometry, commands, the controller phase and the recorder's /tf_static (the
+   camera mount); log times are sim time.
 2. Camera: the onboard camera is rendered afterwards from the recorded ground truth, at
    `--image-hz` of sim time, with the sim's own renderer, world and camera mount
    (`sim.camera.Renderer`, the default `SimConfig`), and merged into the bag as
@@ -175,7 +176,7 @@ def fly(args: argparse.Namespace, raw_bag: Path) -> None:
             "bag_recorder", output=str(raw_bag), topics=list(RECORDED),
             discovery_period_s=0.1))
         flight.add(recorder)
-        flight.spin_until(lambda: len(recorder.recorder.topics) == len(RECORDED), 10.0,
+        flight.spin_until(lambda: set(RECORDED) <= set(recorder.recorder.topics), 10.0,
                           "the recorder did not find every topic")
         flight.fly_path(WAYPOINTS)
         flight.spin_until(lambda: flight.phase() == "waypoints", 20.0,
@@ -206,11 +207,12 @@ def add_camera(raw_bag: Path, output: Path, image_hz: float) -> int:
     """Step 2: render the onboard camera along the recorded ground truth and merge it in."""
     from rclpy.serialization import serialize_message
 
-    from uav_corridor.bag.qos import profiles_to_yaml
+    from uav_corridor.bag.metadata import RECORDED_BY
     from uav_corridor.bag.reader import BagReader
     from uav_corridor.bag.writer import BagWriter
     from uav_corridor.ros import qos
-    from uav_corridor.ros.conversions import array_to_image, model_to_camera_info
+    from uav_corridor.ros.bag_qos import profiles_to_yaml
+    from uav_corridor.ros.conversions.image import array_to_image, model_to_camera_info
     from uav_corridor.sim.camera import CameraMount, Renderer, load_camera_model
     from uav_corridor.sim.config import SimConfig
     from uav_corridor.sim.world import build_world_spec
@@ -222,6 +224,8 @@ def add_camera(raw_bag: Path, output: Path, image_hz: float) -> int:
     renderer = Renderer(build_world_spec(config.corridor.geometry(), config.room, config.decor),
                         model, config.camera.near_m, config.camera.far_m)
     reader = BagReader(raw_bag)
+    summary = reader.summary()  # the recording's gap/drop figures go on into the sample
+    custom = {k: v for k, v in summary.custom_data.items() if k != RECORDED_BY}
     truth = [(t, m) for topic, m, t in reader.read(["/sim/ground_truth"])]
     if not truth:
         raise RuntimeError(f"no ground truth in {raw_bag}")
@@ -239,8 +243,8 @@ def add_camera(raw_bag: Path, output: Path, image_hz: float) -> int:
                 for raw in reader.messages())
     frames = 0
     try:
-        with BagWriter(output) as writer:
-            for topic in reader.summary().topics:
+        with BagWriter(output, custom_data=lambda: custom) as writer:
+            for topic in summary.topics:
                 writer.add_topic(topic.name, topic.type_name, topic.offered_qos_profiles)
             sensor_qos = profiles_to_yaml([qos.SENSOR_DATA])
             writer.add_topic(IMAGE_TOPIC, "sensor_msgs/msg/Image", sensor_qos)
