@@ -14,7 +14,18 @@ import pytest
 from uav_corridor.bag.info import format_time, human_size
 from uav_corridor.bag.reader import BagReader
 
-from .conftest import T0_NS
+from ..bag.conftest import T0_NS, write_sample
+from ..bag.rosbags_check import assert_rosbags_reads_what_bag_reader_reads
+
+
+@pytest.fixture
+def sample_bag(tmp_path: Path) -> Any:
+    """test/bag's sample bags: every project type at known times."""
+    def make(name: str = "sample.mcap", **kwargs: Any) -> tuple[Path, Any]:
+        path = tmp_path / name
+        return path, write_sample(path, **kwargs)
+
+    return make
 
 
 def _cli(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess[str]:
@@ -106,6 +117,8 @@ def test_record_until_ctrl_c(tmp_path: Path) -> None:
     assert proc.returncode == 0, stderr
     assert "recorded" in stdout and str(out) in stdout
     assert not BagReader(out).summary().problems
+    # what `bag record` wrote opens in rosbags too, same topics, counts and values
+    assert assert_rosbags_reads_what_bag_reader_reads(out) >= 1
 
 
 @pytest.mark.parametrize(("size", "text"), [(0, "0 B"), (1536, "1.5 KiB"),
