@@ -1,27 +1,20 @@
 """`uav-corridor demo` (`./run demo`): fly the closed-loop corridor mission and report it.
 
-Starts config/graphs/corridor_flight.yaml (every node its own process, use_sim_time), shows
-a live status line while the mission node flies arm -> takeoff -> hover -> corridor ->
-hover -> land, then writes out/<timestamp>/ with the MCAP bag, report.md, report.html, the
-plots and annotated camera frames, and prints the verdict. Exit code 0 when the mission
-completed and every criterion passed, 1 otherwise.
+The options and the output directory; the flight itself is `tools.flights.demo.fly_demo`:
+config/graphs/corridor_flight.yaml, a live status line while the mission node flies arm ->
+takeoff -> hover -> corridor -> hover -> land, then out/<timestamp>/ with the MCAP bag,
+report.md, report.html, the plots and annotated camera frames, and the verdict. Exit code 0
+when the mission completed and every criterion passed, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
-import signal
-import sys
 import time
 from pathlib import Path
 
-from uav_corridor.mission.demo import VEHICLES, DemoOptions, corridor_of, demo_graph
+from uav_corridor.mission.demo import VEHICLES, DemoOptions
 from uav_corridor.tools.errors import UsageError
-from uav_corridor.util.paths import config_dir
-
-GRAPH = "corridor_flight"
-#: how long to wait for the nodes to come up and the mission to start, wall clock
-STARTUP_S = 90.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,8 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from uav_corridor.graph.runner import GraphRunner, tail
-    from uav_corridor.graph.spec import GraphFileError, load_graph
+    from uav_corridor.tools.flights.demo import fly_demo
 
     if args.speed <= 0 or args.duration <= 0:
         raise UsageError("--speed and --duration must be positive")
@@ -62,117 +54,4 @@ def run(args: argparse.Namespace) -> int:
                           args.free_ports, args.camera_rate)
     out_dir = (args.out / time.strftime("%Y%m%d-%H%M%S")).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        base = load_graph(config_dir() / "graphs" / f"{GRAPH}.yaml", config_dir())
-        spec = demo_graph(base, options, out_dir)
-    except (GraphFileError, ValueError, OSError) as exc:
-        raise UsageError(str(exc)) from None
-    corridor = corridor_of(base, options.corridor_length_m)
-    print(f"demo: {args.vehicle} ({options.platform or VEHICLES[args.vehicle][1]}), radio "
-          f"{args.radio}, corridor {corridor.length_m:g} m at {args.speed:g} m/s; output in "
-          f"{out_dir}", flush=True)
-
-    runner = GraphRunner(spec, out_dir / "logs")
-    interrupted = False
-
-    def _stop(_signum: int, _frame: object) -> None:
-        nonlocal interrupted
-        interrupted = True
-
-    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    verdict_phase, failure = "", ""
-    started = time.monotonic()
-    try:
-        runner.start()
-        verdict_phase, failure = _watch(runner, corridor, options, started, args.quiet,
-                                        lambda: interrupted)
-    finally:
-        codes = runner.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    wall_s = time.monotonic() - started
-    if failure:
-        print(f"\ndemo: {failure}", file=sys.stderr)
-        name = failure.split(" ", 1)[0]
-        if name in codes:
-            for line in tail(runner.run_of(name).log_path):
-                print(f"    {line}", file=sys.stderr)
-    if interrupted:
-        print("\ndemo: interrupted; writing the report of what was flown")
-    return _report(out_dir, corridor, verdict_phase, failure, wall_s, args)
-
-
-def _watch(runner: object, corridor: object, options: DemoOptions, started: float,
-           quiet: bool, interrupted: object) -> tuple[str, str]:
-    """Spin a monitor until the mission ends, a node dies or time runs out."""
-    from uav_corridor.ros.watch import watching
-
-    last_print = 0.0
-    failure = ""
-    with watching(corridor) as watch:
-        monitor = watch.monitor
-        try:
-            while not interrupted():
-                watch.spin_once(0.05)
-                for event in runner.poll():
-                    if event.kind == "failed":
-                        failure = f"{event.name} exited with code {event.exit_code}"
-                if failure:
-                    break
-                phase = monitor.phase
-                if phase.startswith(("done", "failed")):
-                    break
-                elapsed = time.monotonic() - started
-                if elapsed > options.duration_s:
-                    failure = (f"time limit of {options.duration_s:g} s reached in phase "
-                               f"{phase!r}")
-                    break
-                if not phase.strip() and elapsed > STARTUP_S:
-                    failure = "the mission did not start (no mission/phase)"
-                    break
-                if not quiet and time.monotonic() - last_print > 0.5:
-                    last_print = time.monotonic()
-                    print("\r" + monitor.status_line()[:160].ljust(160), end="", flush=True)
-            return monitor.phase, failure
-        finally:
-            if not quiet:
-                print()
-
-
-def _report(out_dir: Path, corridor: object, phase: str, failure: str, wall_s: float,
-            args: argparse.Namespace) -> int:
-    from uav_corridor.mission.frames import annotated_frames
-    from uav_corridor.mission.metrics import compute_metrics, verdict_criteria
-    from uav_corridor.mission.report import write_report
-    from uav_corridor.ros.flightlog import read_flight
-
-    bags = sorted(out_dir.glob("flight*/*.mcap")) + sorted(out_dir.glob("flight*.mcap"))
-    if not bags:
-        print(f"demo: no bag was recorded in {out_dir}; no report", file=sys.stderr)
-        return 1
-    bag = bags[0].parent if bags[0].parent.name.startswith("flight") else bags[0]
-    flight = read_flight(bag, corridor, camera_offset_m=(0.05, 0.0, 0.0))
-    metrics = compute_metrics(flight.log, truth_orientation=flight.truth_orientation)
-    frames = annotated_frames(flight.log, flight.images, count=4)
-    notes = [f"vehicle {args.vehicle}, radio {args.radio}, corridor speed {args.speed:g} m/s, "
-             f"wall time {wall_s:.0f} s, final mission phase: {phase or 'none'}"]
-    if failure:
-        notes.append(f"failure: {failure}")
-    files = write_report(flight.log, metrics, out_dir, frames,
-                         title=f"Corridor flight {out_dir.name}", notes=notes)
-    criteria = verdict_criteria(metrics)
-    complete = phase.startswith("done") and not failure and all(c.passed for c in criteria)
-    print(f"demo: report {files.markdown} (and {files.html.name}, {len(files.plots)} plots)")
-    for c in criteria:
-        print(f"  {'pass' if c.passed else 'FAIL'}  {c.name}: {c.value:.4g}"
-              f"{(' ' + c.unit) if c.unit else ''} (limit {c.limit:g})")
-    if complete:
-        print("demo: mission complete")
-        return 0
-    reasons = [c.name for c in criteria if not c.passed]
-    if not phase.startswith("done"):
-        reasons.insert(0, f"mission ended in phase {phase or 'none'!r}")
-    if failure:
-        reasons.insert(0, failure)
-    print(f"demo: mission FAILED: {'; '.join(reasons)}")
-    return 1
+    return fly_demo(options, out_dir, quiet=args.quiet)

@@ -94,24 +94,17 @@ def test_a_landed_flight_stops_once_every_fault_ended_and_it_settled(
                         disarmed_since_s=10.0)
     on_floor, in_air = (0.0, 0.0, 0.05), (0.0, 0.0, 0.5)
     settle = RADIO_LOST.settle_s
-    assert flight._stop_reason(state, "corridor", 12.0 + settle - 0.1, on_floor, 30.0) == ""
-    assert flight._stop_reason(state, "corridor", 12.0 + settle, in_air, 30.0) == ""
-    assert flight._stop_reason(state, "corridor", 12.0 + settle, on_floor, 30.0) == \
+    assert flight._stop_reason(state, "corridor", 12.0 + settle - 0.1, on_floor) == ""
+    assert flight._stop_reason(state, "corridor", 12.0 + settle, in_air) == ""
+    assert flight._stop_reason(state, "corridor", 12.0 + settle, on_floor) == \
         "landed: disarmed on the floor"
 
 
 def test_a_vehicle_that_never_armed_stops_the_flight_as_failed(flight: FaultFlight) -> None:
     state = _WatchState([], anchors={"": 0.0, "hover_start": 5.0})
-    assert flight._stop_reason(state, "hover_start", 5.0 + NOT_ARMED_S - 0.1, None, 20.0) == ""
-    reason = flight._stop_reason(state, "hover_start", 5.0 + NOT_ARMED_S + 0.1, None, 20.0)
+    assert flight._stop_reason(state, "hover_start", 5.0 + NOT_ARMED_S - 0.1, None) == ""
+    reason = flight._stop_reason(state, "hover_start", 5.0 + NOT_ARMED_S + 0.1, None)
     assert "never armed" in reason and flight.record.failure == reason
-
-
-def test_the_wall_limit_and_a_mission_that_never_starts_stop_a_flight(
-        flight: FaultFlight) -> None:
-    state = _WatchState([])
-    assert "wall-time limit" in flight._stop_reason(state, "corridor", 1.0, None, 301.0)
-    assert "did not start" in flight._stop_reason(state, "", 0.0, None, 95.0)
 
 
 def test_the_record_round_trips_through_its_file(tmp_path: Path) -> None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -195,77 +194,39 @@ class FaultFlight:
         self.record = FaultFlightRecord(scenario.name, str(self.out_dir), scenario.expected)
 
     def run(self) -> FaultFlightRecord:
-        from uav_corridor.graph.runner import GraphRunner
+        from uav_corridor.tools.flights.supervisor import Supervisor
 
         self.out_dir.mkdir(parents=True, exist_ok=True)
         links = _open_links(self.scenario, self.options)
-        started = time.monotonic()
-        runner = None
         try:
             links.proxy.start()
             links.relay.start()  # its port is known once it listens
             spec = fault_graph(self._base, self.scenario, self.options, self.out_dir, links)
             self.record.thresholds = failsafe_thresholds(spec)
             self.record.radio = self.options.radio or self.scenario.radio
-            runner = GraphRunner(spec, self.out_dir / "logs")
-            runner.start()
-            self._fly(runner, links, started)
+            supervisor = Supervisor(spec, self.out_dir / "logs", self.corridor,
+                                    wall_limit_s=self.options.wall_limit_s, startup_s=STARTUP_S,
+                                    status=self.status, status_period_s=1.0,
+                                    stop_at_mission_end=False, spin_s=0.02)
+            turn = _Turn(self, supervisor.runner, links)
+            end = supervisor.run(turn.tick, turn.on_event)
+            if end.failure:
+                self.record.failure = self.record.failure or end.failure
+            if not self.record.stop_reason:
+                self.record.stop_reason = end.reason
+                self.record.mission_phase = end.phase
+                self.record.sim_end_s = links.proxy.clock()
+            self.record.wall_s = end.wall_s
         finally:
-            if runner is not None:
-                runner.stop()
             links.relay.close()
             self.record.proxy = links.proxy.close()
             self.record.relay = dict(links.relay.counters)
-            self.record.wall_s = time.monotonic() - started
         from uav_corridor.tools.flights.evidence import find_bag
 
         bag = find_bag(self.out_dir)
         self.record.bag = str(bag) if bag is not None else ""
         self.record.write(self.out_dir / "faults.json")
         return self.record
-
-    # --- the watch loop --------------------------------------------------------------------
-
-    def _fly(self, runner: Any, links: _Links, started: float) -> None:
-        from uav_corridor.ros.watch import watching
-
-        with watching(self.corridor) as watch:
-            self._watch(runner, links, started, watch)
-
-    def _watch(self, runner: Any, links: _Links, started: float, watch: Any) -> None:
-        state = _WatchState(list(self.scenario.steps))
-        record, monitor = self.record, watch.monitor
-        last_status = 0.0
-        while True:
-            watch.spin_once(0.02)
-            now, wall = links.proxy.clock(), time.monotonic() - started
-            for event in runner.poll():
-                record.events.append({"kind": event.kind, "name": event.name,
-                                      "exit_code": event.exit_code, "t_s": now,
-                                      "wall_s": wall, "detail": event.detail})
-                if event.kind == "failed":
-                    record.failure = f"{event.name} exited with code {event.exit_code}"
-            phase = monitor.phase.split(":")[0].strip()
-            if phase and phase not in state.anchors and math.isfinite(now):
-                state.anchors[phase] = now
-            self._arm_steps(state, links)
-            for due in [k for k in state.kills if now >= k[0]]:
-                state.kills.remove(due)
-                runner.kill(due[1].node)
-                record.kills.append({"node": due[1].node, "t_s": now, "wall_s": wall,
-                                     "step": due[1].describe()})
-            armed = watch.value("sim_node", "armed")
-            state.observe(now, None if armed is None else armed == "True", monitor.phase)
-            if self.status is not None and wall - last_status > 1.0:
-                last_status = wall
-                self.status(monitor.status_line())
-            reason = record.failure or self._stop_reason(state, monitor.phase, now,
-                                                         monitor.position, wall)
-            if reason:
-                record.stop_reason = reason
-                record.mission_phase = monitor.phase
-                record.sim_end_s = now
-                return
 
     def _arm_steps(self, state: _WatchState, links: _Links) -> None:
         """Steps whose phase has begun: faults go to their link, kills wait their time."""
@@ -283,11 +244,8 @@ class FaultFlight:
                                         "step": step.describe()})
 
     def _stop_reason(self, state: _WatchState, mission_phase: str, now_s: float,
-                     position: tuple[float, float, float] | None, wall_s: float) -> str:
-        if wall_s > self.options.wall_limit_s:
-            return f"wall-time limit of {self.options.wall_limit_s:g} s reached"
-        if not mission_phase and wall_s > STARTUP_S:
-            return "the mission did not start"
+                     position: tuple[float, float, float] | None) -> str:
+        """The scenario's end (the supervisor ends the flight on time limits and deaths)."""
         flying_since = state.anchors.get("hover_start", math.inf)
         if not state.was_armed and now_s > flying_since + NOT_ARMED_S:
             self.record.failure = (f"the vehicle never armed ({NOT_ARMED_S:g} s into the "
@@ -309,6 +267,40 @@ class FaultFlight:
                 now_s >= max([*ends, since]) + settle:
             return "landed: disarmed on the floor"
         return ""
+
+
+class _Turn:
+    """One fault flight's work on every turn of the supervisor's loop."""
+
+    def __init__(self, flight: FaultFlight, runner: Any, links: _Links) -> None:
+        self.flight, self.runner, self.links = flight, runner, links
+        self.state = _WatchState(list(flight.scenario.steps))
+
+    def on_event(self, event: Any, wall_s: float) -> None:
+        self.flight.record.events.append({
+            "kind": event.kind, "name": event.name, "exit_code": event.exit_code,
+            "t_s": self.links.proxy.clock(), "wall_s": wall_s, "detail": event.detail})
+
+    def tick(self, watch: Any, wall_s: float) -> str:
+        flight, state, monitor = self.flight, self.state, watch.monitor
+        record, now = flight.record, self.links.proxy.clock()
+        phase = monitor.phase.split(":")[0].strip()
+        if phase and phase not in state.anchors and math.isfinite(now):
+            state.anchors[phase] = now
+        flight._arm_steps(state, self.links)
+        for due in [k for k in state.kills if now >= k[0]]:
+            state.kills.remove(due)
+            self.runner.kill(due[1].node)
+            record.kills.append({"node": due[1].node, "t_s": now, "wall_s": wall_s,
+                                 "step": due[1].describe()})
+        armed = watch.value("sim_node", "armed")
+        state.observe(now, None if armed is None else armed == "True", monitor.phase)
+        reason = flight._stop_reason(state, monitor.phase, now, monitor.position)
+        if reason:
+            record.stop_reason = reason
+            record.mission_phase = monitor.phase
+            record.sim_end_s = now
+        return reason
 
 
 @dataclass

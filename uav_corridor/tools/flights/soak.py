@@ -219,10 +219,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from uav_corridor.graph.runner import GraphRunner
     from uav_corridor.graph.spec import load_graph
     from uav_corridor.mission.demo import DemoOptions, corridor_of, demo_graph, with_parameters
     from uav_corridor.tools.errors import UsageError
+    from uav_corridor.tools.flights.supervisor import Supervisor, print_status
     from uav_corridor.util.paths import config_dir
 
     if args.sim_minutes <= 0 or args.sample_s <= 0:
@@ -239,15 +239,12 @@ def run(args: argparse.Namespace) -> int:
     corridor = corridor_of(base, args.corridor_length)
     print(f"soak: {args.sim_minutes:g} min of sim time of corridor passes "
           f"({corridor.length_m:g} m), fast mode; output in {out_dir}", flush=True)
-    runner = GraphRunner(spec, out_dir / "logs")
-    started = time.monotonic()
-    try:
-        runner.start()
-        samples, phase = _fly(runner, corridor, args, started)
-    finally:
-        runner.stop()
-    wall_s = time.monotonic() - started
-    return _report(out_dir, samples, phase, wall_s, args)
+    supervisor = Supervisor(spec, out_dir / "logs", corridor, wall_limit_s=args.wall_limit,
+                            status=None if args.quiet else print_status, status_period_s=5.0)
+    sampler = _Sampler(supervisor.runner, args.sample_s)
+    end = supervisor.run(sampler.tick)
+    phase = f"failed: {end.failure}" if end.failure else end.phase
+    return _report(out_dir, sampler.samples, phase, end.wall_s, args)
 
 
 def _rss_mb(pid: int) -> float:
@@ -266,38 +263,25 @@ def _rss_mb(pid: int) -> float:
         return math.nan
 
 
-def _fly(runner: Any, corridor: Any, args: argparse.Namespace, started: float
-         ) -> tuple[list[Sample], str]:
-    from uav_corridor.ros.watch import watching
+class _Sampler:
+    """The soak's per-turn work: every `period_s` of wall time, memory and counters."""
 
-    samples: list[Sample] = []
-    next_sample = 0.0
-    with watching(corridor) as watch:
-        monitor = watch.monitor
-        try:
-            while True:
-                watch.spin_once(0.05)
-                wall = time.monotonic() - started
-                if any(e.kind == "failed" for e in runner.poll()):
-                    return samples, f"failed: a node died ({runner.alive()} alive)"
-                if monitor.phase.startswith(("done", "failed")):
-                    return samples, monitor.phase
-                if wall > args.wall_limit:
-                    return samples, f"wall-time limit in phase {monitor.phase!r}"
-                if wall < next_sample:
-                    continue
-                next_sample = wall + args.sample_s
-                samples.append(Sample(
-                    wall, monitor.sim_time_s,
-                    {r.entry.name: _rss_mb(r.proc.pid) for r in runner.runs
-                     if r.proc is not None and r.proc.poll() is None},
-                    {node: diagnostics_counters(values)
-                     for node, values in watch.diagnostics.items()}))
-                if not args.quiet:
-                    print("\r" + monitor.status_line()[:150].ljust(150), end="", flush=True)
-        finally:
-            if not args.quiet:
-                print()
+    def __init__(self, runner: Any, period_s: float) -> None:
+        self.runner = runner
+        self.period_s = period_s
+        self.samples: list[Sample] = []
+        self._next_s = 0.0
+
+    def tick(self, watch: Any, wall_s: float) -> str:
+        if wall_s >= self._next_s:
+            self._next_s = wall_s + self.period_s
+            self.samples.append(Sample(
+                wall_s, watch.monitor.sim_time_s,
+                {r.entry.name: _rss_mb(r.proc.pid) for r in self.runner.runs
+                 if r.proc is not None and r.proc.poll() is None},
+                {node: diagnostics_counters(values)
+                 for node, values in watch.diagnostics.items()}))
+        return ""
 
 
 def _report(out_dir: Path, samples: list[Sample], phase: str, wall_s: float,
