@@ -20,6 +20,7 @@ NODES = (
     "sim_node",
     "bag_recorder",
     "bag_player",
+    "foxglove_bridge",
 )
 
 setup(
@@ -32,6 +33,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/graphs", glob("config/graphs/*.yaml")),
         (f"share/{PACKAGE}/config/platforms", glob("config/platforms/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         (f"share/{PACKAGE}/bags", glob("bags/*.mcap")),
     ],
     package_data={PACKAGE: ["py.typed"]},

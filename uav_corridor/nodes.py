@@ -35,6 +35,7 @@ NODES: tuple[NodeSpec, ...] = (
     NodeSpec("sim_node", "PyBullet vehicle, corridor and MOCA room behind real wire protocols"),
     NodeSpec("bag_recorder", "record topics to MCAP (rosbag2 layout)"),
     NodeSpec("bag_player", "play an MCAP bag back with its timing and /clock"),
+    NodeSpec("foxglove_bridge", "the graph's topics live over the Foxglove WebSocket protocol"),
 )
 
 

@@ -61,9 +61,11 @@ AUDITED = {
     ("faults/udp_proxy.py", "__init__"): "fault proxy link (test tool): both sockets bound to "
                                          "127.0.0.1, the target socket connect()ed",
     ("faults/mjpeg_relay.py", "_run"): "fault relay's client of the sim's video link (tool)",
+    ("ros/foxglove_bridge.py", "__init__"): "Foxglove WebSocket server (foxglove-sdk), host "
+                                            "127.0.0.1, no authentication",
 }
 SOCKET_CALLS = {"socket", "socketpair", "create_connection", "create_server",
-                "ThreadingHTTPServer", "HTTPServer", "mavlink_connection"}
+                "ThreadingHTTPServer", "HTTPServer", "mavlink_connection", "start_server"}
 
 
 class _Sites(ast.NodeVisitor):
@@ -130,6 +132,25 @@ def test_mocap_bridge_binds_loopback_and_drops_outsiders(
         insider.sendto(data, ("127.0.0.1", udp_port))
         assert spin_until(lambda: node.stream.counters["frames"] == 1, 10.0)
     assert node.diagnostics.report().values["rejected_sender"] == "1"
+
+
+def test_foxglove_bridge_listens_on_loopback_only(ros_context: Any, executor: Any) -> None:
+    """The server socket is foxglove-sdk's (Rust): its address is read from the process's
+    listening sockets."""
+    import psutil
+
+    from uav_corridor.ros.foxglove_bridge import FoxgloveBridge
+
+    node = FoxgloveBridge(context=ros_context, parameter_overrides=node_parameters(
+        "foxglove_bridge", port=0))
+    try:
+        listening = {c.laddr for c in psutil.Process().net_connections(kind="tcp")
+                     if c.status == psutil.CONN_LISTEN and c.laddr.port == node.port}
+        assert {(a.ip, a.port) for a in listening} == {("127.0.0.1", node.port)}
+    finally:
+        node.destroy_node()
+    block = yaml.safe_load(config_file("foxglove_bridge.yaml").read_text())
+    assert block["foxglove_bridge"]["ros__parameters"]["host"] == "127.0.0.1"
 
 
 def test_mocap_defaults_in_config_files() -> None:
