@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_corridor.protocols import dsm
+from uav_corridor.protocols import dsm, dsm_stream
 from uav_corridor.protocols.dsm import (
     ARDUPILOT,
     BETAFLIGHT,
@@ -14,8 +14,8 @@ from uav_corridor.protocols.dsm import (
     PX4,
     DsmFormat,
     DsmFrameError,
-    DsmStreamDecoder,
 )
+from uav_corridor.protocols.dsm_stream import DsmStreamDecoder
 from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 
 
@@ -81,8 +81,8 @@ def test_xplus_slot() -> None:
     # README of the DX9 capture: raw word 0x6100 is X-Plus channel 12 = 1024
     frame = bytes.fromhex("3EB20BFF2C0013FF215636AA54006100")
     assert dsm.decode_frame(frame, 11).channels[12] == 1024
-    assert dsm.px4_channel_word(0x6100, 11) == (12, 1500)
-    assert dsm.px4_channel_word(0xE100, 11)[0] == 16  # phase bit adds 4
+    assert dsm_stream.px4_channel_word(0x6100, 11) == (12, 1500)
+    assert dsm_stream.px4_channel_word(0xE100, 11)[0] == 16  # phase bit adds 4
 
 
 @given(st.dictionaries(st.integers(0, 11), st.integers(0, 2047), min_size=1, max_size=14),
@@ -153,12 +153,12 @@ def test_mapping_errors() -> None:
 
 # --- the PX4-style stream decoder on the real receiver captures ------------------------------
 
-def _capture(name: str) -> list[dsm.CapturedByte]:
+def _capture(name: str) -> list[dsm_stream.CapturedByte]:
     try:
         path = require_shared_data("px4-dsm", name)
     except DataNotFoundError as exc:
         pytest.skip(str(exc))
-    return dsm.read_capture(path, skip_lines=20)  # PX4's test trashes the first 20 lines
+    return dsm_stream.read_capture(path, skip_lines=20)  # PX4's test trashes the first 20 lines
 
 
 @pytest.mark.realdata
@@ -176,7 +176,7 @@ def test_stream_decoder_reproduces_px4_on_real_captures(
     decoder = DsmStreamDecoder()
     got = []
     for fed, item in enumerate(data):
-        result = decoder.feed(item.value, dsm.px4_time_us(item.time_s))
+        result = decoder.feed(item.value, dsm_stream.px4_time_us(item.time_s))
         if result is None:
             continue
         got.append(result)
@@ -192,7 +192,7 @@ def test_stream_decoder_reproduces_px4_on_real_captures(
 
 @pytest.mark.realdata
 def test_damaged_frames_in_the_10ch_capture_are_counted_once() -> None:
-    decoder, results = dsm.decode_capture(_capture("dsm_x_data.txt"))
+    decoder, results = dsm_stream.decode_capture(_capture("dsm_x_data.txt"))
     # the second drop is the damaged 14-byte frame at 9.909878 s (+2 bytes of the next)
     assert results[-1].time_us == pytest.approx(9.900184e6, abs=2)
     assert results[-1].drops == 1 and decoder.drops == 2
@@ -202,10 +202,10 @@ def test_capture_reader_errors(tmp_path) -> None:
     bad = tmp_path / "bad.txt"
     bad.write_text("Time [s],Value,Parity Error,Framing Error\n0.1,0x1FF,,\n")
     with pytest.raises(DsmFrameError, match="out of range"):
-        dsm.read_capture(bad)
+        dsm_stream.read_capture(bad)
     bad.write_text("0.1,zz,,\n")
     with pytest.raises(DsmFrameError, match="not 'time,value'"):
-        dsm.read_capture(bad)
+        dsm_stream.read_capture(bad)
 
 
 @pytest.mark.parametrize("fmt", [DsmFormat.DSM2_1024_22MS, DsmFormat.DSM2_2048_11MS])
@@ -215,9 +215,9 @@ def test_own_frames_decode_like_px4_would(fmt: DsmFormat, channel_count: int) ->
     115200 baud, decode through the PX4-style stream decoder to the PX4 microseconds."""
     counts = {ch: (97 * ch + 300) % fmt.max_count for ch in range(channel_count)}
     frames = dsm.encode_frames(counts, fmt, fill=True)
-    stream = dsm.serial_schedule((frames[k % len(frames)] for k in range(80)),
+    stream = dsm_stream.serial_schedule((frames[k % len(frames)] for k in range(80)),
                                  fmt.period_s, start_s=0.5)
-    decoder, results = dsm.decode_capture(stream)
+    decoder, results = dsm_stream.decode_capture(stream)
     assert results, "no result decoded"
     assert decoder.drops == 1  # PX4's lock-time artefact, nothing else
     assert decoder.bits == fmt.bits

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
 from uav_corridor.common.command import AttitudeThrustCommand
-from uav_corridor.protocols import dsm
+from uav_corridor.protocols import dsm, dsm_stream
 from uav_corridor.protocols import mavlink as ml
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.ros import qos, topics
@@ -111,8 +111,8 @@ def test_dsm2_frames_carry_the_commanded_channels(fmt: str, ros_context: Any, ex
         assert abs(got[channel] - px4_count(us, bits)) <= 1.0, channel
     # the same frames through the PX4-style stream decoder (the receiver's side)
     period = dsm.DsmFormat.from_name(fmt).period_s
-    stream = dsm.serial_schedule(rx.datagrams, period)  # PX4 locks after ~31 frames
-    decoder, results = dsm.decode_capture(stream)
+    stream = dsm_stream.serial_schedule(rx.datagrams, period)  # PX4 locks after ~31 frames
+    decoder, results = dsm_stream.decode_capture(stream)
     assert results and decoder.bits == bits and decoder.channel_count == 7
     decoded = results[-1].spektrum_us
     for channel, us in expected.items():

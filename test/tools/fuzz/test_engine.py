@@ -13,6 +13,7 @@ import collections
 import pytest
 
 import uav_corridor.tools.fuzz.engine as fuzz
+import uav_corridor.tools.fuzz.targets as targets
 
 from .support import ENGINE_CASES, known
 
@@ -21,17 +22,17 @@ BOTH_OUTCOMES = {"vicon", "dsm_frame", "link_url", "camera_info", "graph"}
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("name", list(fuzz.TARGETS))
+@pytest.mark.parametrize("name", list(targets.TARGETS))
 def test_bounded_fuzz_run_has_no_unknown_failure(name: str,
                                                  fuzz_cases: collections.Counter) -> None:
-    target = fuzz.TARGETS[name]()
+    target = targets.TARGETS[name]()
     try:
-        report = fuzz.run_target(target, fuzz.cases_for(name, ENGINE_CASES), seed=0,
+        report = fuzz.run_target(target, targets.cases_for(name, ENGINE_CASES), seed=0,
                                  is_known=known)
     finally:
         target.close()
     fuzz_cases[f"{target.name} (mutation)"] += report.cases
-    assert report.cases == fuzz.cases_for(name, ENGINE_CASES)
+    assert report.cases == targets.cases_for(name, ENGINE_CASES)
     assert not report.failures, "\n".join(
         f"case {f.case}: {f.error}\n    input: {f.input_excerpt}" for f in report.failures)
     if name in BOTH_OUTCOMES:

@@ -23,12 +23,13 @@ from pymavlink.dialects.v20 import common as mavlink
 from uav_corridor.common.camera_model import CameraInfoError, CameraModel
 from uav_corridor.graph.spec import GraphFileError, parse_graph
 from uav_corridor.mocap.stream import MocapStream, MocapStreamConfig
-from uav_corridor.protocols import dsm, vicon
+from uav_corridor.protocols import dsm_stream, vicon
 from uav_corridor.protocols.mavlink import GroundStation, summarise
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.sim.mavlink_vehicle import MavlinkVehicle
 from uav_corridor.sim.radio import DsmReceiver
-from uav_corridor.tools.fuzz.engine import Failure, PropertyViolationError, write_small_bag
+from uav_corridor.tools.fuzz.engine import Failure, PropertyViolationError
+from uav_corridor.tools.fuzz.file_targets import write_small_bag
 from uav_corridor.util.paths import config_dir
 
 from .support import fuzz_settings, known
@@ -132,7 +133,7 @@ def test_dsm_stream_decoder_with_any_frame_timing(fuzz_cases: collections.Counte
                                                   frames: list[bytes], period_us: float,
                                                   start_us: float) -> None:
     fuzz_cases["dsm.stream (hypothesis)"] += len(frames)
-    decoder = dsm.DsmStreamDecoder()
+    decoder = dsm_stream.DsmStreamDecoder()
     for k, frame in enumerate(frames):
         for result in decoder.feed_bytes(frame, start_us + k * period_us):
             assert all(903 <= v <= 2097 for v in result.values_us)

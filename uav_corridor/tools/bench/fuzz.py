@@ -1,7 +1,7 @@
 """`uav-corridor bench fuzz [--cases N] [--seed S] [--only NAME ...]`: a long fuzz run.
 
 Runs `uav_corridor.tools.fuzz.engine` targets with N cases each (scaled per target by its case
-cost, `fuzz.CASE_WEIGHT`), prints cases, accepted/rejected/failed counts, cases per second
+cost, `targets.CASE_WEIGHT`), prints cases, accepted/rejected/failed counts, cases per second
 and the slowest case per parser, then each distinct failure (exception type) with the first
 input that caused it. Exit code 1 when any failure was found. The CI tests run the same
 targets with a small fixed budget (test/fuzz/); this is the long run.
@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 import uav_corridor.tools.fuzz.engine as fuzz
+import uav_corridor.tools.fuzz.targets as targets
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,20 +20,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="cases per parser before weighting (default 20000)")
     parser.add_argument("--seed", type=int, default=1,
                         help="random seed (the CI tests use 0; same seed, same cases)")
-    parser.add_argument("--only", nargs="+", choices=sorted(fuzz.TARGETS), default=None,
+    parser.add_argument("--only", nargs="+", choices=sorted(targets.TARGETS), default=None,
                         help="run only these targets")
 
 
 def run(args: argparse.Namespace) -> int:
-    names = args.only or list(fuzz.TARGETS)
+    names = args.only or list(targets.TARGETS)
     print(f"fuzz: seed {args.seed}, {args.cases} cases per parser before weighting")
     print(f"{'parser':<26}{'cases':>8}{'accepted':>10}{'rejected':>10}{'failed':>8}"
           f"{'cases/s':>10}{'slowest ms':>12}")
     reports = []
     for name in names:
-        target = fuzz.TARGETS[name]()
+        target = targets.TARGETS[name]()
         try:
-            report = fuzz.run_target(target, fuzz.cases_for(name, args.cases), args.seed,
+            report = fuzz.run_target(target, targets.cases_for(name, args.cases), args.seed,
                                      keep_failures=200)
         finally:
             target.close()
