@@ -117,8 +117,10 @@ def test_record_until_ctrl_c(tmp_path: Path) -> None:
     assert proc.returncode == 0, stderr
     assert "recorded" in stdout and str(out) in stdout
     assert not BagReader(out).summary().problems
-    # what `bag record` wrote opens in rosbags too, same topics, counts and values
-    assert assert_rosbags_reads_what_bag_reader_reads(out) >= 1
+    # what `bag record` wrote opens in rosbags too, same topics, counts and values (0 or 1
+    # /rosout lines arrive before the Ctrl-C, and the camera mount's /tf_static with them)
+    assert assert_rosbags_reads_what_bag_reader_reads(out) == BagReader(out).summary() \
+        .message_count
 
 
 @pytest.mark.parametrize(("size", "text"), [(0, "0 B"), (1536, "1.5 KiB"),

@@ -57,7 +57,7 @@ def _record(executor: Any, spin_until: Any, bag: Path) -> dict[str, list[Any]]:
             sent[topic].append(msg)
         spin_until(lambda: False, PERIOD_S)
     assert spin_until(lambda: recorder.recorder.stats().received
-                      >= ROUNDS * len(samples), 10)
+                      >= ROUNDS * len(samples) + 1, 10)  # + the camera mount's /tf_static
     for node in (recorder, source):  # the latched source must not answer the player's sinks
         executor.remove_node(node)
         node.destroy_node()

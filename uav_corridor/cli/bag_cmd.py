@@ -9,7 +9,6 @@ unreadable inputs are one line and exit 2 (UsageError).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from typing import Any
 
@@ -93,7 +92,7 @@ def _parameters(values: dict[str, Any]) -> list[Any]:
 
 def _record(args: argparse.Namespace) -> int:
     from uav_corridor.ros.bag_recorder import BagRecorder
-    from uav_corridor.ros.runner import run_node
+    from uav_corridor.ros.sigint import run_node_owning_sigint
 
     if not (args.topics or args.all or args.regex):
         raise UsageError("nothing to record: give topics, -a/--all or -e/--regex")
@@ -108,14 +107,7 @@ def _record(args: argparse.Namespace) -> int:
         nodes.append(BagRecorder(parameter_overrides=params))
         return nodes[0]
 
-    # rclpy's SIGINT handler shuts the context down (spin returns, the bag is finished) and
-    # then calls Python's, whose KeyboardInterrupt came at any later bytecode, even after
-    # the bag was finished or at interpreter exit (exit status -2): Ctrl-C is rclpy's alone
-    previous = signal.signal(signal.SIGINT, lambda *_: None)
-    try:
-        code = run_node(make, ["uav-corridor bag record"])
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    code = run_node_owning_sigint(make, ["uav-corridor bag record"])  # see ros/sigint.py
     if nodes:
         nodes[0].recorder.close()  # idempotent: finished unless the interrupt came first
         stats = nodes[0].recorder.stats()
@@ -130,7 +122,7 @@ def _record(args: argparse.Namespace) -> int:
 
 def _play(args: argparse.Namespace) -> int:
     from uav_corridor.ros.bag_player import BagPlayer
-    from uav_corridor.ros.runner import run_node
+    from uav_corridor.ros.sigint import run_node_owning_sigint
 
     params = _parameters({
         "bag_path": args.bag, "rate": args.rate, "loop": args.loop,
@@ -144,7 +136,7 @@ def _play(args: argparse.Namespace) -> int:
         nodes.append(BagPlayer(parameter_overrides=params))
         return nodes[0]
 
-    code = run_node(make, ["uav-corridor bag play"])  # bad bag or options: one line, 2
+    code = run_node_owning_sigint(make, ["uav-corridor bag play"])  # bad bag/options: 2
     if not nodes:
         return code
     player = nodes[0]

@@ -25,7 +25,7 @@ from uav_corridor.ros import qos, topics
 from uav_corridor.ros.bag_qos import offer_for_recorded, profiles_from_yaml
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
-from uav_corridor.ros.runner import run_node
+from uav_corridor.ros.sigint import run_node_owning_sigint
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
 
@@ -178,4 +178,4 @@ NODE = BagPlayer
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(BagPlayer, args)
+    return run_node_owning_sigint(BagPlayer, args)

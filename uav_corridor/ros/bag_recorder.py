@@ -24,7 +24,7 @@ from uav_corridor.bag.writer import COMPRESSIONS, WriterOptions
 from uav_corridor.ros.bag_qos import profiles_to_yaml, request_for_offers
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
-from uav_corridor.ros.runner import run_node
+from uav_corridor.ros.sigint import run_node_owning_sigint
 from uav_corridor.ros.static_frames import DEFAULT_CAMERA_MOUNT
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
@@ -189,4 +189,4 @@ NODE = BagRecorder
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(BagRecorder, args)
+    return run_node_owning_sigint(BagRecorder, args)

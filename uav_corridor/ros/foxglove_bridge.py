@@ -12,8 +12,10 @@ the protocol has no authentication. config/foxglove/corridor_demo.json is the de
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import foxglove
@@ -30,7 +32,7 @@ from uav_corridor.ros import qos as project_qos
 from uav_corridor.ros.bag_qos import request_for_offers
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
-from uav_corridor.ros.runner import run_node
+from uav_corridor.ros.sigint import run_node_owning_sigint
 from uav_corridor.ros.static_frames import DEFAULT_CAMERA_MOUNT
 from uav_corridor.sim.config import CameraConfig
 from uav_corridor.util.config import param
@@ -56,6 +58,8 @@ class FoxgloveBridgeConfig:
                                                   "empty = none")
     camera_offset_m: tuple[float, ...] = param(CameraConfig().offset_m,
                                                "camera position in base_link", unit="m")
+    layout: str = param("", "a Foxglove layout (JSON): /diagnostics names its topics that are "
+                            "not served (`layout missing`); empty = no check")
     corridor: CorridorParams = field(default_factory=CorridorParams)
 
 
@@ -70,6 +74,8 @@ class FoxgloveBridge(Node):
             raise BagConfigError(f"bad topic regex: {exc}") from None
         self._static = [tf_static.parse_transform(t) for t in c.static_transforms]
         self._corridor = c.corridor.geometry()
+        self._layout_topics = (served.layout_topics(json.loads(Path(c.layout).read_text()))
+                               if c.layout else set())
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
         self._wake = self.create_guard_condition(self._reconcile)
         self.listener = served.Listener(self._wake.trigger)
@@ -161,6 +167,8 @@ class FoxgloveBridge(Node):
         extra = {"port": str(self.port), "clients": str(self.listener.clients),
                  "advertised": str(len(self.channels)), "subscribed": str(len(self._subs)),
                  "forwarded": str(self.forwarded)}
+        if self._layout_topics:
+            extra["layout missing"] = " ".join(sorted(self._layout_topics - set(self.channels)))
         return Level.OK, f"serving ws://{self.config.host}:{self.port}", extra
 
     def destroy_node(self) -> None:
@@ -173,4 +181,4 @@ NODE = FoxgloveBridge
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(FoxgloveBridge, args)
+    return run_node_owning_sigint(FoxgloveBridge, args)
