@@ -22,6 +22,8 @@ foxglove_bridge:
     truth_topic: /sim/ground_truth
     # camera position in base_link [m]
     camera_offset_m: [0.05, 0.0, 0.0]
+    # a Foxglove layout (JSON): /diagnostics names its topics that are not served (`layout missing`); empty = no check
+    layout: ''
     corridor:
       # corridor entrance centre (on the centre line, mid-height) in the world [m]
       origin_m: [4.0, 0.0, 1.25]
