@@ -42,6 +42,10 @@ sim_node:
       min_m: [-4.0, -4.0, 0.0]
       # MOCA room interior corner, max x y z (world ENU) [m]
       max_m: [4.0, 4.0, 4.0]
+      # the Vicon system covers only the room and the corridor's first capture_into_corridor_m (outside it the object is sent occluded); false: tracked everywhere
+      capture_volume: false
+      # how far the room's capture volume reaches into the corridor past its entrance [m] (range 0.0 .. 100.0)
+      capture_into_corridor_m: 0.5
     decor:
       # thickness of walls, floor and ceiling slabs [m] (range 0.01 .. 1.0)
       wall_thickness_m: 0.1

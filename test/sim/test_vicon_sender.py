@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.sim.vicon_sender import ViconConfig, ViconEmitter
+from uav_corridor.sim.world import RoomConfig, capture_volume
 
 Decoder = Callable[[bytes], tuple[int, list[tuple[str, np.ndarray, np.ndarray]]]]
 POSE = ((1.25, -0.5, 1.1), tuple(Rotation.from_euler("ZYX", [0.7, -0.1, 0.2]).as_quat()))
@@ -98,6 +100,22 @@ def test_outside_the_capture_volume_is_occluded() -> None:
                     latency_s=0.0)
     assert not vicon.capture(0.01, (3.9, 0.0, 1.0), POSE[1]).occluded
     assert vicon.capture(0.02, (4.1, 0.0, 1.0), POSE[1]).occluded
+
+
+def test_outside_the_rooms_coverage_the_object_is_sent_occluded(decode_vicon: Decoder) -> None:
+    corridor = CorridorGeometry()  # entrance at x = 4 on the room's east wall
+    volume = capture_volume(RoomConfig(capture_volume=True), corridor)
+    assert volume is not None
+    vicon = ViconEmitter(replace(ViconConfig(), latency_s=0.0), np.random.default_rng(0),
+                         volume.contains)
+    for k, (x, seen) in enumerate(((0.0, True), (3.9, True), (4.45, True), (4.55, False),
+                                   (10.0, False), (4.3, True))):
+        frame = vicon.capture(k / 100, (x, 0.2, 1.3), POSE[1])
+        assert frame.occluded is not seen, x
+        (_name, position, euler), = decode_vicon(frame.data)[1]
+        # Tracker's occluded form: the object is listed, all six values zero
+        assert (np.all(position == 0) and np.all(euler == 0)) is not seen
+    assert vicon.counters["out_of_volume"] == 2
 
 
 def test_same_seed_same_stream_other_seed_other_noise() -> None:

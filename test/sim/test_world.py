@@ -14,6 +14,7 @@ from uav_corridor.sim.world import (
     RoomConfig,
     WorldError,
     build_world_spec,
+    capture_volume,
 )
 
 DEFAULT = CorridorGeometry()
@@ -112,3 +113,25 @@ def test_decoration_is_visual_and_sits_on_its_surfaces() -> None:
         tile_size_m=0, door_spacing_m=0, light_spacing_m=0, baseboard_height_m=0))
     assert {b.kind for b in none.boxes} <= {"floor", "ceiling", "wall", "room_wall",
                                              "room_floor"}
+
+
+def test_the_capture_volume_is_the_room_and_the_corridors_first_half_metre() -> None:
+    assert capture_volume(RoomConfig(), DEFAULT) is None  # off: tracked everywhere
+    volume = capture_volume(RoomConfig(capture_volume=True), DEFAULT)
+    assert volume is not None
+    assert volume.contains((-3.9, 3.9, 3.9)) and volume.contains((4.0, 0.0, 1.25))
+    hw, hh = DEFAULT.half_width_m, DEFAULT.half_height_m
+    for dy, dz in ((0.0, 0.0), (hw - 0.01, hh - 0.01), (-hw + 0.01, -hh + 0.01)):
+        assert volume.contains(DEFAULT.to_world((0.49, dy, dz)))
+        assert not volume.contains(DEFAULT.to_world((0.51, dy, dz)))
+    far = capture_volume(RoomConfig(capture_volume=True, capture_into_corridor_m=2.0), DEFAULT)
+    assert far is not None and far.contains(DEFAULT.to_world((1.9, 0.0, 0.0)))
+    # a yawed corridor leaving through the -y wall: its own frame decides
+    corridor = CorridorGeometry(origin_m=(1.0, -4.0, 1.25), yaw_rad=-math.pi / 2)
+    volume = capture_volume(RoomConfig(capture_volume=True), corridor)
+    assert volume is not None and volume.contains((1.5, -4.4, 1.0))
+    assert not volume.contains((1.5, -4.6, 1.0))
+    # a corridor that does not open into the room is not covered at all
+    alone = CorridorGeometry(origin_m=(20.0, 0.0, 1.25), yaw_rad=0.3)
+    volume = capture_volume(RoomConfig(capture_volume=True), alone)
+    assert volume is not None and not volume.contains(alone.to_world((0.1, 0.0, 0.0)))

@@ -33,7 +33,7 @@ from uav_corridor.sim.radio import DsmReceiver, UdpEndpoint
 from uav_corridor.sim.types import ContactEvent, GroundTruth
 from uav_corridor.sim.vehicle import RotorSet
 from uav_corridor.sim.vicon_sender import ViconEmitter
-from uav_corridor.sim.world import FLOOR_KINDS, WorldSpec, build_world_spec
+from uav_corridor.sim.world import FLOOR_KINDS, WorldSpec, build_world_spec, capture_volume
 
 #: below this speed a vehicle touching the floor counts as landed
 LANDED_SPEED_M_S = 0.2
@@ -102,7 +102,9 @@ class Simulation:
         self._resources.append(self.dsm_endpoint.close)
         self.mavlink_endpoint = UdpEndpoint(radio.bind_address, radio.mavlink_port)
         self._resources.append(self.mavlink_endpoint.close)
-        self.vicon = ViconEmitter(config.vicon, self._rng("vicon"))
+        volume = capture_volume(config.room, self.corridor)
+        self.vicon = ViconEmitter(config.vicon, self._rng("vicon"),
+                                  None if volume is None else volume.contains)
         self._vicon_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._resources.append(self._vicon_sock.close)
         self._vicon_addr = (config.vicon.host, config.vicon.port)

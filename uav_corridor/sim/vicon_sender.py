@@ -5,14 +5,16 @@ noise (position per axis; rotation as a small random body-frame rotation vector)
 `protocols.vicon` (translation in mm, Euler XYZ with R = Rx Ry Rz) and queued to be sent
 `latency_s` (+ uniform jitter, never reordering) later in simulated time. Frame number
 n is the frame captured at simulated time n / rate_hz. A dropped frame is never sent (its
-number is missing from the stream); an occluded frame (random occlusion bursts, or the body
-outside the capture volume) is sent with all six values zero, as Tracker does.
+number is missing from the stream); an occluded frame (random occlusion bursts, the body
+outside `capture_volume_*`, or outside the room's capture volume `coverage`, see
+`sim.world.capture_volume`) is sent with all six values zero, as Tracker does.
 """
 
 from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,9 +77,13 @@ class ViconFrame:
 class ViconEmitter:
     """Captures frames and hands out the datagrams that are due (no socket here)."""
 
-    def __init__(self, config: ViconConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: ViconConfig, rng: np.random.Generator,
+                 coverage: Callable[[tuple[float, float, float]], bool] | None = None) -> None:
+        """`coverage(position)`: whether the cameras see the body there (None: everywhere),
+        e.g. `sim.world.CaptureVolume.contains`."""
         self.config = config
         self.rng = rng
+        self.coverage = coverage
         self._queue: collections.deque[ViconFrame] = collections.deque()
         self._occluded_until_s = -math.inf
         self._last_send_s = -math.inf
@@ -96,7 +102,11 @@ class ViconEmitter:
             self._occluded_until_s = t_s + c.occlusion_duration_s
             return False
         lo, hi = c.capture_volume_min_m, c.capture_volume_max_m
-        return not lo or all(a <= v <= b for a, v, b in zip(lo, position_m, hi, strict=True))
+        inside = (not lo or all(a <= v <= b for a, v, b in zip(lo, position_m, hi, strict=True))) \
+            and (self.coverage is None or self.coverage(position_m))
+        if not inside:
+            self.counters["out_of_volume"] += 1
+        return inside
 
     def capture(self, t_s: float, position_m: tuple[float, float, float],
                 orientation_xyzw: tuple[float, float, float, float]) -> ViconFrame:

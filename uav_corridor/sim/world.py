@@ -53,6 +53,47 @@ class RoomConfig:
                                      "(world ENU)", unit="m")
     max_m: tuple[float, ...] = param((4.0, 4.0, 4.0), "MOCA room interior corner, max x y z "
                                      "(world ENU)", unit="m")
+    capture_volume: bool = param(False, "the Vicon system covers only the room and the "
+                                 "corridor's first capture_into_corridor_m (outside it the "
+                                 "object is sent occluded); false: tracked everywhere")
+    capture_into_corridor_m: float = param(0.5, "how far the room's capture volume reaches "
+                                           "into the corridor past its entrance", min=0.0,
+                                           max=100.0, unit="m")
+
+
+@dataclass(frozen=True)
+class CaptureVolume:
+    """Where the MOCA room's Vicon system sees the vehicle: the room's interior box (world
+    frame) and the corridor's first `into_corridor_m` (corridor frame, whole cross-section).
+    The corridor piece counts only when the corridor opens into the room."""
+
+    room_min_m: tuple[float, float, float]
+    room_max_m: tuple[float, float, float]
+    corridor: CorridorGeometry | None = None
+    into_corridor_m: float = 0.0
+
+    def contains(self, position_m: tuple[float, float, float]) -> bool:
+        if all(a <= v <= b for a, v, b in zip(self.room_min_m, position_m, self.room_max_m,
+                                              strict=True)):
+            return True
+        c = self.corridor
+        if c is None or self.into_corridor_m <= 0:
+            return False
+        x, y, z = (float(v) for v in c.to_corridor(position_m))
+        return 0.0 <= x <= self.into_corridor_m and abs(y) <= c.half_width_m and \
+            abs(z) <= c.half_height_m
+
+
+def capture_volume(room: RoomConfig, corridor: CorridorGeometry) -> CaptureVolume | None:
+    """The room's capture volume (None when `room.capture_volume` is off: tracked
+    everywhere); it reaches into the corridor only when the corridor joins the room."""
+    if not room.capture_volume:
+        return None
+    _, joined = room_boxes(room, corridor, 0.1)
+    lo = tuple(float(v) for v in room.min_m)
+    hi = tuple(float(v) for v in room.max_m)
+    return CaptureVolume(lo, hi, corridor if joined else None,  # type: ignore[arg-type]
+                         room.capture_into_corridor_m)
 
 
 @dataclass(frozen=True)
