@@ -38,5 +38,5 @@ bag_recorder:
     gap_min_intervals: 20
     # fixed transforms written once to /tf_static (tf2_msgs/TFMessage), each 'parent child x y z qx qy qz qw'; default: the camera mount
     static_transforms: [base_link camera_optical_frame 0.05 0 0 -0.5 0.5 -0.5 0.5]
-    # topics whose gaps are not counted (event-driven ones)
-    gap_exclude_regex: /(rosout|parameter_events|phase|contact|tf_static)$
+    # topics whose gaps are not counted (event-driven ones; /diagnostics interleaves every node's)
+    gap_exclude_regex: /(rosout|parameter_events|diagnostics|phase|contact|tf_static)$

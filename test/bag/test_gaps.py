@@ -120,3 +120,16 @@ def test_a_lasting_rate_change_is_not_a_run_of_gaps() -> None:
         counter.add(t)
     assert counter.gaps == 0
     assert counter.rate_hz == pytest.approx(10.0)
+
+
+def test_bursts_of_a_timer_and_event_ticked_topic_are_not_gaps() -> None:
+    """A setpoint published on a 10 ms timer and on each odometry: 0, 0, 10 ms, ... is its
+    normal rhythm; a 200 ms stall is a gap."""
+    counter = GapCounter(factor=3.0, min_intervals=20)
+    t, times = T0_NS, []
+    for k in range(300):
+        t += (10 * MS if k % 3 == 0 else 100_000) + (200 * MS if k == 200 else 0)
+        times.append(t)
+    for t in times:
+        counter.add(t)
+    assert counter.gaps == 1 and counter.longest_gap_ns // MS == 200  # k = 200: 0.1 + 200 ms

@@ -1,11 +1,14 @@
 """R9: gaps in a recording, per topic, against the topic's own measured rate.
 
-A topic's period is the mean of its last `WINDOW` intervals (its measured rate, which
-bursty delivery does not change: a median would fall to the spacing inside the bursts).
+A topic's rate is measured over its last `WINDOW` intervals: the rate reported is 1 / their
+mean; the period a gap is judged against is their 90th percentile, the longest interval the
+topic normally has (a node that ticks on a timer and on events publishes in bursts: the
+mean and the median fall to the spacing inside the bursts, and every normal pause between
+them would be a "gap").
 The times are the messages' header stamps when their type has one (the sender's clock, so
 transport jitter on a loaded machine is not taken for a gap), else the log (receive)
 times; both are sim time in a `use_sim_time` graph. Once `min_intervals` intervals were
-seen, an interval longer than `factor` periods is a gap: it is counted, the longest kept,
+seen, an interval longer than `factor` such periods is a gap: it is counted, the longest kept,
 and it stays out of the rate's window; `RATE_CHANGE` gaps in a row mean the topic's rate
 changed: the window starts again. Together with the messages the recorder itself
 dropped (its writer queue full), this says what a bag is missing. The recorder keeps one
@@ -27,6 +30,10 @@ CUSTOM_DATA_KEY = "uav_corridor.recording"
 WINDOW = 64
 #: this many gaps in a row are a new rate, not gaps to count on
 RATE_CHANGE = 3
+#: the judged period is this percentile of the window's intervals
+PERIOD_PERCENTILE = 0.9
+#: and is recomputed every this many intervals (a sort of WINDOW values)
+_REFRESH = 8
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,7 @@ class GapCounter:
         self._intervals: deque[int] = deque(maxlen=WINDOW)
         self._window_sum_ns = 0
         self._seen_intervals = 0
+        self._judged_period_ns = 0.0
         self._last_ns: int | None = None
 
     @property
@@ -81,13 +89,14 @@ class GapCounter:
         if last is None or t_ns < last:  # first message, or the clock went back (sim reset)
             return False
         interval = t_ns - last
-        period = self._period_ns
+        period = self._judged_period_ns if self._period_ns > 0 else 0.0
         if period > 0 and interval > self.factor * period:
             self._pending.append(interval)
             if len(self._pending) == RATE_CHANGE:  # a new rate: measure it afresh
                 self._pending.clear()
                 self._intervals.clear()
                 self._window_sum_ns = self._seen_intervals = 0
+                self._judged_period_ns = 0.0
             return bool(self._pending)
         self._gaps += self._pending
         self._pending.clear()
@@ -96,6 +105,9 @@ class GapCounter:
         self._intervals.append(interval)
         self._window_sum_ns += interval
         self._seen_intervals += 1
+        if self._seen_intervals % _REFRESH == 0 or self._seen_intervals == self.min_intervals:
+            ordered = sorted(self._intervals)
+            self._judged_period_ns = float(ordered[int(PERIOD_PERCENTILE * (len(ordered) - 1))])
         return False
 
 

@@ -63,8 +63,9 @@ class BagRecorderConfig:
     static_transforms: tuple[str, ...] = param(
         (DEFAULT_CAMERA_MOUNT,), "fixed transforms written once to /tf_static (tf2_msgs/"
         "TFMessage), each 'parent child x y z qx qy qz qw'; default: the camera mount")
-    gap_exclude_regex: str = param("/(rosout|parameter_events|phase|contact|tf_static)$",
-                                   "topics whose gaps are not counted (event-driven ones)")
+    gap_exclude_regex: str = param(
+        "/(rosout|parameter_events|diagnostics|phase|contact|tf_static)$", "topics whose "
+        "gaps are not counted (event-driven ones; /diagnostics interleaves every node's)")
 
 
 class BagRecorder(Node):
