@@ -10,6 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from uav_corridor.bag.reader import read_messages
+
+from ..bag.rosbags_check import assert_rosbags_reads_what_bag_reader_reads
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -21,7 +25,7 @@ def test_short_corridor_mission_meets_the_acceptance_figures(
     result = subprocess.run(
         [sys.executable, "-m", "uav_corridor", "demo", "--vehicle", vehicle, "--radio", radio,
          "--headless-fast", "--corridor-length", "4", "--hover", "3", "--free-ports",
-         "--quiet", "--duration", "300", "--out", str(tmp_path)],
+         "--quiet", "--duration", "300", "--foxglove", "--out", str(tmp_path)],
         cwd=ROOT, capture_output=True, text=True, timeout=380)
     runs = list(tmp_path.iterdir())
     assert len(runs) == 1, result.stdout + result.stderr
@@ -41,4 +45,11 @@ def test_short_corridor_mission_meets_the_acceptance_figures(
     assert data["complete"] and result.returncode == 0, context
     assert "**Verdict: mission complete**" in (runs[0] / "report.md").read_text()
     assert (runs[0] / "flight").is_dir() and list((runs[0] / "flight").glob("*.mcap"))
+    # issue 18: the demo's bag opens in rosbags (same topics and counts), and foxglove_bridge
+    # served every topic of the demo's Foxglove layout (its last /diagnostics in the bag)
+    assert assert_rosbags_reads_what_bag_reader_reads(runs[0] / "flight", compare_values=False)
+    bridge = [{kv.key: kv.value for kv in s.values} for m in read_messages(
+        runs[0] / "flight", ["/diagnostics"]) for s in m.message.status
+        if s.name == "foxglove_bridge"]
+    assert bridge and bridge[-1]["layout missing"] == "", bridge[-1:]
     assert len(list(runs[0].glob("*.png"))) >= 4 + 1  # the plots and at least one frame

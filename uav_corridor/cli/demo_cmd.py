@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out"),
                         help="parent directory of the run's output directory")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--foxglove", action="store_true",
+                        help="also run foxglove_bridge: watch the flight live in Foxglove "
+                             "(ws://127.0.0.1:8765, layout config/foxglove/corridor_demo.json)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,4 +57,4 @@ def run(args: argparse.Namespace) -> int:
                           args.free_ports, args.camera_rate)
     out_dir = (args.out / time.strftime("%Y%m%d-%H%M%S")).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    return fly_demo(options, out_dir, quiet=args.quiet)
+    return fly_demo(options, out_dir, quiet=args.quiet, foxglove=args.foxglove)

@@ -24,12 +24,19 @@ GRAPH = "corridor_flight"
 CAMERA_OFFSET_M = (0.05, 0.0, 0.0)
 
 
-def fly_demo(options: DemoOptions, out_dir: Path, quiet: bool = False) -> int:
+def fly_demo(options: DemoOptions, out_dir: Path, quiet: bool = False,
+             foxglove: bool = False) -> int:
     try:
         base = load_graph(config_dir() / "graphs" / f"{GRAPH}.yaml", config_dir())
         spec = demo_graph(base, options, out_dir)
     except (GraphFileError, ValueError, OSError) as exc:
         raise UsageError(str(exc)) from None
+    if foxglove:  # foxglove_bridge joins the graph (ros/foxglove_graph.py)
+        from uav_corridor.ros.foxglove_graph import how_to_connect, with_foxglove_bridge
+
+        spec, port = with_foxglove_bridge(spec, free_ports=options.free_ports,
+                                          corridor_length_m=options.corridor_length_m)
+        print(f"demo: {how_to_connect(port)}", flush=True)
     corridor = corridor_of(base, options.corridor_length_m)
     print(f"demo: {options.vehicle} ({options.platform or VEHICLES[options.vehicle][1]}), "
           f"radio {options.radio}, corridor {corridor.length_m:g} m at {options.speed_m_s:g} "
