@@ -72,12 +72,20 @@ corridor_pose_node:
         iterations: 3
         # bins (over 90 deg) of the histogram that initialises each quadrant's line at its strongest mode (range 9 .. 900)
         histogram_bins: 90
-        # histogram modes per quadrant kept as candidate lines (range 1 .. 8)
-        candidates: 3
+        # candidate lines kept per quadrant (the groups of segments with the largest log-depth coverage) (range 1 .. 8)
+        candidates: 6
+        # segments of a quadrant whose angles (through the VP) follow each other within this form one candidate line [rad] (range 0.0001 .. 0.2)
+        cluster_tolerance_rad: 0.006
         # four lines are consistent when their log-slope residual (see docs/vision.md) is below this; else the best consistent choice of three is used (range 0.01 .. 10.0)
         max_residual: 0.3
         # a candidate edge is refuted by this many end points on the wrong side of it: vertical segments (walls) beyond it, lateral ones (floor, ceiling) short of it (range 1 .. 1000)
         max_violations: 2
+        # a segment that also fits another axis within this many consensus thresholds is ambiguous (on the image line joining two VPs) and not used (range 1.0 .. 100.0)
+        ambiguity_margin: 3.0
+        # candidates closer than this are neighbours (a trim edge beside a corner) [rad] (range 0.0 .. 0.5)
+        neighbour_rad: 0.06
+        # an evidence end point within this angle of a candidate edge (plus evidence_margin_px) is on it, farther it is on one side [rad] (range 0.0 .. 0.5)
+        evidence_tolerance_rad: 0.01
         # an evidence end point is on the wrong side only beyond 2 sigma plus this distance (blur lengthens segments) [px] (range 0.0 .. 50.0)
         evidence_margin_px: 3.0
         # end points closer than this to the VP are not used as evidence (the far end of the corridor; normalised image units) (range 0.0 .. 1.0)
@@ -88,9 +96,79 @@ corridor_pose_node:
         min_quadrants: 3
         # end points closer than this to the finite VP are ignored (normalised image units, i.e. px / f) (range 0.0 .. 1.0)
         min_radius: 0.02
+      cross_section:
+        # angular noise of an edge line, for the consistency chi-square [rad] (range 0.0001 .. 0.2)
+        angle_sigma_rad: 0.008
+        # a hypothesis with a larger consistency chi-square (per degree of freedom beyond the first: +3) is ruled out (range 0.1 .. 1000.0)
+        max_chi2: 9.0
+        # log-likelihood ratio of one redundant constraint met exactly (a fourth edge, the known aspect) against chance (range 0.0 .. 100.0)
+        consistency_gain: 2.5
+        # probability that a quadrant's corner is among its candidate lines (range 0.01 .. 0.99)
+        detection_rate: 0.86
+        # log-likelihood ratio (corner against clutter) of a candidate line before its evidence (range -100.0 .. 100.0)
+        edge_bias: -1.96
+        # ... per unit of log-depth coverage (range 0.0 .. 100.0)
+        support_gain: 0.37
+        # coverage counted at most per edge (range 0.1 .. 100.0)
+        support_cap: 2.5
+        # ... times the coverage relative to the quadrant's best candidate (range 0.0 .. 100.0)
+        relative_support_gain: 2.36
+        # ... per structure end on the line (door frames ending at the floor, tile joints at the walls) (range 0.0 .. 100.0)
+        end_gain: 0.37
+        # structure ends counted at most per edge (range 0 .. 1000)
+        end_cap: 4
+        # ... lost per evidence end point on the wrong side of the line (range 0.0 .. 100.0)
+        violation_cost: 1.77
+        # violations counted at most per edge (range 0 .. 1000)
+        violation_cap: 3
+        # ... for another candidate just inside the line (trims lie inside corners) (range -100.0 .. 100.0)
+        inner_neighbour_gain: 1.02
+        # ... for another candidate just outside it (range -100.0 .. 100.0)
+        outer_neighbour_gain: -1.36
+        # candidates per quadrant tried in hypotheses (the best by their evidence) (range 1 .. 8)
+        max_candidates: 4
+        # candidates whose evidence is below this are not tried (clearly clutter) (range -100.0 .. 100.0)
+        prune_llr: -4.0
+        # centre of the prior on a corridor's height / width (log-normal) (range 0.01 .. 100.0)
+        typical_aspect: 1.2
+        # spread of that prior (in log aspect) (range 0.01 .. 100.0)
+        aspect_spread: 0.5
+        # log-aspect tolerance of the known corridor aspect (height / width from corridor_width_m, corridor_height_m) (range 0.001 .. 2.0)
+        aspect_sigma: 0.04
+        # hypotheses implying a height / width below this are ruled out (range 0.01 .. 100.0)
+        min_aspect: 0.33
+        # ... or above this (range 0.01 .. 100.0)
+        max_aspect: 3.0
+        # hypotheses whose y_r or z_r differ by more than this are different cross-sections (the margin is taken to the best different one) (range 0.001 .. 2.0)
+        distinct_offset: 0.1
+        # below this confidence (the posterior of the chosen cross-section) the frame is ambiguous: ok false (range 0.0 .. 1.0)
+        min_confidence: 0.6
       # fewer segments than this: no estimate (range 2 .. 10000)
       min_segments: 8
       # corridor width for metric y (0 = unknown) [m] (range 0.0 .. 100.0)
       corridor_width_m: 0.0
       # corridor height for metric z (0 = unknown) [m] (range 0.0 .. 100.0)
       corridor_height_m: 0.0
+    tracking:
+      # gate each frame's cross-section hypotheses around the tracked offsets (vision.tracking)
+      enabled: true
+      # hypotheses farther than this from the predicted y_r or z_r are ruled out (range 0.01 .. 2.0)
+      gate: 0.15
+      # the gate widens by this per second since the last accepted estimate [1/s] (range 0.0 .. 100.0)
+      gate_growth_per_s: 0.5
+      # width of the pull towards the prediction inside the gate (range 0.001 .. 10.0)
+      sigma: 0.05
+      # a track starts only from an estimate at least this confident (range 0.0 .. 1.0)
+      start_confidence: 0.9
+      # alpha-beta filter gain of the offset velocity (range 0.0 .. 1.0)
+      velocity_gain: 0.3
+      # the velocity is clipped to this (offset units per second) [1/s] (range 0.0 .. 100.0)
+      max_speed_per_s: 2.0
+      # consecutive frames without an estimate in the gate after which the track is lost (range 1 .. 100000)
+      max_misses: 8
+      # time without an accepted estimate after which the track is lost [s] (range 0.0 .. 3600.0)
+      max_gap_s: 1.0
+      # an ungated hypothesis outside the gate that beats the gated choice by this score contradicts the track (range 0.0 .. 1000.0)
+      reset_margin: 4.0
+      # consecutive contradicting frames after which the track is lost (range 1 .. 100000)
+      max_contradictions: 3

@@ -10,6 +10,11 @@ frame's stamp: the camera pose in the corridor frame (metric y, z when
 x = 0, not observable; orientation R_k_from_c), the offsets (Vector3Stamped y = y_r,
 z = z_r) and, for display, the principal lines. A frame without an estimate publishes
 nothing and its reason is counted.
+
+The temporal gate (`vision.tracking.OffsetTracker`, `tracking.*`, on by default): the
+tracked offsets and their velocity gate each frame's cross-section hypotheses, so a door or
+a light strip passing the camera does not make the offsets jump; the track resets cleanly
+when it is lost (a jump in the stamps backwards, too many frames outside the gate).
 """
 
 from __future__ import annotations
@@ -17,7 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from geometry_msgs.msg import PointStamped, PoseStamped, QuaternionStamped, Vector3Stamped
+from geometry_msgs.msg import (
+    PointStamped,
+    PoseStamped,
+    QuaternionStamped,
+    Vector3Stamped,
+)
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -38,9 +48,10 @@ from uav_corridor.ros.vision_scaffold import VisionNode
 from uav_corridor.util.config import param
 from uav_corridor.util.pairing import StampPairer
 from uav_corridor.vision import CorridorResult, EstimatorParams, VisionError
+from uav_corridor.vision.tracking import OffsetTracker, TrackingParams, TrackStatus
 
 INPUTS = ("segments", "vanishing_point", "rotation")
-COUNTERS = ("paired",)
+COUNTERS = ("paired", "track started", "track lost")
 
 
 @dataclass(frozen=True)
@@ -50,6 +61,7 @@ class CorridorPoseNodeConfig:
                                  "is given up", min=1, max=1000)
     camera: FallbackCamera = field(default_factory=FallbackCamera)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
 
 
 class CorridorPoseNode(VisionNode):
@@ -64,6 +76,8 @@ class CorridorPoseNode(VisionNode):
             self.get_logger().warn("set both estimator.corridor_width_m and corridor_height_m "
                                    "for a metric pose; publishing normalised offsets")
         self.pairer: StampPairer[Any] = StampPairer(INPUTS, self.config.max_pending)
+        self.track = OffsetTracker(self.config.tracking)
+        self._track_status = TrackStatus.LOST
         self._pose_pub = self.create_publisher(PoseStamped, topics.CORRIDOR_POSE, qos.STATE)
         self._offset_pub = self.create_publisher(Vector3Stamped, topics.CORRIDOR_OFFSET,
                                                  qos.STATE)
@@ -84,18 +98,26 @@ class CorridorPoseNode(VisionNode):
     def _process(self, inputs: dict[str, Any]) -> None:
         self.diagnostics.health.count("paired")
         camera = self.tracker.current()
+        header = inputs["segments"].header
+        stamp_s = stamp_to_s(header.stamp)
+        if self.track.tracking and stamp_s < self.track.last_stamp_s:
+            self.track.reset()                       # the clock jumped back (bag loop)
+        prior = self.track.prior(stamp_s)
         try:
             result = self.estimator_for(camera).estimate_pose(
                 cloud_to_segments(inputs["segments"]),
                 point_to_vanishing_point(inputs["vanishing_point"]),
-                quaternion_to_rotation(inputs["rotation"]))
+                quaternion_to_rotation(inputs["rotation"]), prior=prior)
         except (MessageConversionError, VisionError) as exc:
             self.warn("bad input", f"skipping frame: {exc}")
             return
         except Exception as exc:  # a library bug must not stop the pose output for good
             self.internal_error(exc)
             return
-        header = inputs["segments"].header
+        self._track_status = self.track.update(result, stamp_s, prior).status
+        if self._track_status in (TrackStatus.STARTED, TrackStatus.RESET):
+            self.diagnostics.health.count("track started" if self._track_status is
+                                          TrackStatus.STARTED else "track lost")
         if not result.ok:
             if result.reason is not None:
                 self.count_failure(result.reason, result.failure)
@@ -103,8 +125,7 @@ class CorridorPoseNode(VisionNode):
         self._publish(result, header)
         self._lines_pub.publish(principal_lines_to_markers(result.principal_lines, camera,
                                                            header))
-        self.count_processed(stamp_to_s(header.stamp),
-                             result.timings_ms.get("total", float("nan")))
+        self.count_processed(stamp_s, result.timings_ms.get("total", float("nan")))
 
     def _publish(self, result: CorridorResult, header: Any) -> None:
         if self.metric:
@@ -119,7 +140,8 @@ class CorridorPoseNode(VisionNode):
 
     def status_values(self) -> dict[str, str]:
         values = {f"pairing {k}": str(n) for k, n in sorted(self.pairer.counts.items())}
-        return values | {"position": "metric" if self.metric else "normalised"}
+        return values | {"position": "metric" if self.metric else "normalised",
+                         "track": self._track_status.value}
 
 
 CONFIG = CorridorPoseNodeConfig

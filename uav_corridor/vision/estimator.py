@@ -30,12 +30,17 @@ from uav_corridor.vision.types import (
     FailureReason,
     InvalidImageError,
     InvalidSegmentsError,
+    OffsetPrior,
     PrincipalLine,
     Quadrant,
     RotationResult,
     SegmentSet,
 )
-from uav_corridor.vision.vanishing import ManhattanSearch, axis_statistics, plane_normals
+from uav_corridor.vision.vanishing import (
+    ManhattanSearch,
+    axis_statistics,
+    plane_normals,
+)
 
 _NAN3 = (math.nan, math.nan, math.nan)
 _EMPTY = np.zeros((0, 4))
@@ -57,6 +62,12 @@ class CorridorEstimator:
         self._distorted = camera.has_distortion
         self._offset = np.array([camera.cx, camera.cy, camera.cx, camera.cy])
         self._inv_focal = 1.0 / np.array([camera.fx, camera.fy, camera.fx, camera.fy])
+        p = self.params
+        #: the known corridor aspect (height / width) when both sizes are given
+        self._aspect = p.corridor_height_m / p.corridor_width_m \
+            if p.corridor_width_m > 0 and p.corridor_height_m > 0 else None
+        #: edges a pose needs: 3 (4 to also check them), one fewer with the known aspect
+        self._min_lines = p.principal_lines.min_quadrants - (self._aspect is not None)
 
     # --- stage 1 ----------------------------------------------------------------------------
 
@@ -115,13 +126,15 @@ class CorridorEstimator:
     # --- stage 2 ----------------------------------------------------------------------------
 
     def estimate_pose(self, segments: SegmentSet, vanishing_point: tuple[float, float] | None,
-                      rotation: np.ndarray | None) -> CorridorResult:
+                      rotation: np.ndarray | None, prior: OffsetPrior | None = None
+                      ) -> CorridorResult:
         """Principal lines and y_r, z_r from stage 1's outputs (undistorted pixels).
 
         `segments` carries the corridor axis each segment supports, as stage 1 found it, so
         nothing of stage 1 is redone. `vanishing_point` None (no finite VP) or `rotation`
         None give ok=False; the rotation, not the VP, fixes the geometry (the VP is the
-        projection of its first column).
+        projection of its first column). `prior` (optional, `vision.tracking`) gates the
+        cross-section hypotheses around a predicted offset.
         """
         t0 = time.perf_counter()
         lines, labels, support = _check_segments(segments)
@@ -139,49 +152,56 @@ class CorridorEstimator:
         resid = np.abs(np.einsum("ij,ji->i", normals, rotation[:, axis]))
         inliers, residuals = axis_statistics(axis, resid, supported)
         base |= {"support": support, "inliers": inliers, "residuals_rad": residuals}
-        return self._pose_stage(normalised, normals, base, {}, t0)
+        return self._pose_stage(normalised, normals, base, {}, t0, prior)
 
     def _pose_stage(self, normalised: np.ndarray, normals: np.ndarray, base: dict,
-                    timings: dict[str, float], t_start: float) -> CorridorResult:
+                    timings: dict[str, float], t_start: float,
+                    prior: OffsetPrior | None = None) -> CorridorResult:
         """Principal lines and offsets; `base` holds the result fields known already,
         `t_start` is when the call began (for the total time)."""
         t0 = time.perf_counter()
         rotation, support = base["rotation"], base["support"]
         try:
-            # evidence only from segments that fit their axis and clearly no other one (a
-            # segment on the image line joining two VPs fits both)
-            clear = self.search.supported_axes(normals, rotation, margin=3.0) == 1
+            ahead, lateral, vertical = self.pose_inputs(normalised, normals, rotation, support)
             fit = principal.fit_quadrants(
-                normalised[support == Axis.AHEAD], rotation, self.params.principal_lines,
-                lateral=normalised[(support == Axis.LEFT) & clear],
-                vertical=normalised[(support == Axis.UP) & clear], pixel=1.0 / self.camera.fx)
+                ahead, rotation, self.params.principal_lines, lateral=lateral,
+                vertical=vertical, pixel=1.0 / self.camera.fx,
+                aspect=self._aspect, prior=prior, section=self.params.cross_section,
+                min_lines=self._min_lines)
             t1 = time.perf_counter()
             timings["principal_lines"] = 1e3 * (t1 - t0)
-            off = principal.offsets(fit.angle_rad)
         except _NUMERICAL as exc:
             return _pose_failure(FailureReason.NUMERICAL_FAILURE, str(exc), base, t_start,
                                  timings)
         lines = self._principal_lines(fit, rotation)
         base["principal_lines"] = lines
-        if sum(line is not None for line in lines) < self.params.principal_lines.min_quadrants \
-                or off is None:
-            missing = ", ".join(Quadrant(q).name.lower() for q in range(4) if lines[q] is None)
-            return _pose_failure(FailureReason.NO_PRINCIPAL_LINE, f"quadrant(s) {missing}",
-                                 base, t_start, timings)
+        base["hypotheses"] = tuple((h.lateral, h.vertical, h.score) for h in fit.hypotheses)
         p = self.params
+        if fit.lateral is None or fit.vertical is None or \
+                sum(line is not None for line in lines) < self._min_lines:
+            reason = fit.reason or FailureReason.NO_PRINCIPAL_LINE
+            detail = fit.detail
+            if reason is FailureReason.NO_PRINCIPAL_LINE:
+                detail = "quadrant(s) " + ", ".join(
+                    Quadrant(q).name.lower() for q in range(4) if lines[q] is None)
+            return _pose_failure(reason, detail, base | {"confidence": fit.confidence},
+                                 t_start, timings)
         timings["pose"] = 1e3 * (time.perf_counter() - t1)
         timings["total"] = 1e3 * (time.perf_counter() - t_start)
         return CorridorResult(
-            ok=True, reason=None, detail="", lateral=off.lateral, vertical=off.vertical,
-            y_m=off.lateral * p.corridor_width_m / 2 if p.corridor_width_m > 0 else None,
-            z_m=off.vertical * p.corridor_height_m / 2 if p.corridor_height_m > 0 else None,
-            pose_residual=off.residual, timings_ms=timings, **base)
+            ok=True, reason=None, detail="", lateral=fit.lateral, vertical=fit.vertical,
+            y_m=fit.lateral * p.corridor_width_m / 2 if p.corridor_width_m > 0 else None,
+            z_m=fit.vertical * p.corridor_height_m / 2 if p.corridor_height_m > 0 else None,
+            pose_residual=fit.residual, timings_ms=timings, confidence=fit.confidence,
+            margin=fit.margin, aspect=fit.aspect, score=fit.score, **base)
 
     # --- the whole pipeline -----------------------------------------------------------------
 
-    def estimate(self, image: np.ndarray) -> CorridorResult:
+    def estimate(self, image: np.ndarray, prior: OffsetPrior | None = None
+                 ) -> CorridorResult:
         """Corridor pose from one HxW or HxWx3 (BGR) uint8 image of this camera: the two
-        stages composed (stage 2 reuses stage 1's normals and segment support)."""
+        stages composed (stage 2 reuses stage 1's normals and segment support); `prior` as
+        in `estimate_pose`."""
         t0 = time.perf_counter()
         first, normalised, normals = self._rotation_stage(image)
         base = {"rotation": first.rotation, "vanishing_point": first.vanishing_point,
@@ -191,9 +211,22 @@ class CorridorEstimator:
         if not first.ok or normals is None:
             return _pose_failure(first.reason or FailureReason.NO_ROTATION, first.detail, base,
                                  t0, timings)
-        return self._pose_stage(normalised, normals, base, timings, t0)
+        return self._pose_stage(normalised, normals, base, timings, t0, prior)
 
     # --- helpers ----------------------------------------------------------------------------
+
+    def pose_inputs(self, normalised: np.ndarray, normals: np.ndarray, rotation: np.ndarray,
+                    support: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The normalised segments the principal lines use: along the corridor, and the
+        lateral and vertical ones used as evidence; each must fit its axis and clearly no
+        other (a segment on the image line joining two VPs fits both: a door edge right
+        below the VP is no corner)."""
+        pl = self.params.principal_lines
+        counts = self.search.supported_axes(normals, rotation, margin=pl.ambiguity_margin)
+        clear = counts == 1
+        return (normalised[(support == Axis.AHEAD) & clear],
+                normalised[(support == Axis.LEFT) & clear],
+                normalised[(support == Axis.UP) & clear])
 
     def _normalised(self, lines: np.ndarray) -> np.ndarray:
         """(N, 4) undistorted pixel end points -> points on the z = 1 plane."""

@@ -25,14 +25,19 @@ residual, zero for a perfect rectangular corridor).
 
 from __future__ import annotations
 
-import itertools
 import math
-from dataclasses import dataclass
-from functools import cache
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from uav_corridor.vision.types import PrincipalLineParams, Quadrant
+from uav_corridor.vision import cross_section
+from uav_corridor.vision.types import (
+    CrossSectionParams,
+    FailureReason,
+    OffsetPrior,
+    PrincipalLineParams,
+    Quadrant,
+)
 
 _NQ = 4
 #: (sign of u', sign of v') of each Quadrant in the de-rotated image
@@ -42,11 +47,26 @@ QUADRANT_SIGNS = ((1.0, -1.0), (1.0, 1.0), (-1.0, -1.0), (-1.0, 1.0))
 @dataclass(frozen=True)
 class QuadrantFit:
     """Principal-line angles (de-rotated image, from its horizontal, in (0, pi/2)) per
-    quadrant, NaN where a quadrant has no support."""
+    quadrant, NaN where a quadrant has no chosen edge, and the chosen cross-section
+    (`cross_section.choose`): offsets, implied aspect, residual, confidence and the
+    distinct hypotheses; `reason` says why there is none."""
 
     angle_rad: tuple[float, float, float, float]
     n_segments: tuple[int, int, int, int]
     weight: tuple[float, float, float, float]
+    lateral: float | None = None
+    vertical: float | None = None
+    aspect: float | None = None
+    residual: float | None = None
+    confidence: float | None = None
+    margin: float | None = None
+    score: float | None = None
+    hypotheses: tuple[cross_section.Hypothesis, ...] = ()
+    reason: FailureReason | None = FailureReason.NO_PRINCIPAL_LINE
+    detail: str = "no segment along the corridor"
+
+
+_EMPTY_FIT = QuadrantFit((math.nan,) * 4, (0, 0, 0, 0), (0.0, 0.0, 0.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -75,17 +95,80 @@ def reproject(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     return rays_c[:, :2] / rays_c[:, 2:3]
 
 
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """Candidate edge lines per quadrant and the evidence about each, all (4, K) arrays
+    (quadrant, candidate): the de-rotated angle (from the horizontal axis, in (0, pi/2);
+    -1 where there is no candidate), the log-depth coverage of the supporting segments, how
+    many there are, and the end points of wall (vertical) and floor/ceiling (lateral)
+    segments that contradict the line (`*_violations`: a wall segment beyond it, a lateral
+    one short of it) or end on it from the right side (`*_ends`: structure that stops at a
+    corner, e.g. door frames at the floor, tile joints at the walls), and whether another
+    candidate lies within `neighbour_rad` inside or outside it (a baseboard top just inside
+    the floor corner, a cornice edge just inside the ceiling corner)."""
+
+    angle: np.ndarray
+    support: np.ndarray
+    count: np.ndarray
+    vertical_violations: np.ndarray
+    lateral_violations: np.ndarray
+    vertical_ends: np.ndarray
+    lateral_ends: np.ndarray
+    usable: np.ndarray
+    inner_neighbour: np.ndarray   # another candidate just inside (towards the horizontal)
+    outer_neighbour: np.ndarray   # ... just outside (towards the vertical axis)
+
+    @property
+    def k(self) -> int:
+        return self.angle.shape[1]
+
+
 def fit_quadrants(segments: np.ndarray, rotation: np.ndarray, params: PrincipalLineParams,
                   lateral: np.ndarray | None = None, vertical: np.ndarray | None = None,
-                  pixel: float = 0.005) -> QuadrantFit:
+                  pixel: float = 0.005, aspect: float | None = None,
+                  prior: OffsetPrior | None = None,
+                  section: CrossSectionParams | None = None,
+                  min_lines: int | None = None) -> QuadrantFit:
     """Principal lines from the segments (N, 4, normalised) that support the corridor axis;
     `lateral` and `vertical` (M, 4, normalised) are the segments supporting the corridor's
-    y and z axes, used as evidence against candidate edges (see `_violations`); `pixel` is
-    one pixel in normalised units (1 / f)."""
-    empty = QuadrantFit((math.nan,) * 4, (0, 0, 0, 0), (0.0, 0.0, 0.0, 0.0))
+    y and z axes, used as evidence about candidate edges (`Candidates`); `pixel` is one pixel
+    in normalised units (1 / f); `aspect` the known height / width; `prior` a predicted
+    offset that gates the hypotheses (`cross_section.choose`); `min_lines` the edges a
+    hypothesis needs (default 3, 2 with the aspect)."""
+    cand = candidates(segments, rotation, params, lateral, vertical, pixel)
+    if cand is None:
+        return _EMPTY_FIT
+    choice = cross_section.choose(cand, section or CrossSectionParams(), aspect, prior,
+                                  min_lines, params.max_violations)
+    best = choice.best
+    if best is None:           # no pose: each quadrant's strongest candidate, for display
+        strongest = np.argmax(np.where(cand.usable, cand.support, -1.0), axis=1)
+        has = cand.usable.any(axis=1)
+        return replace(_EMPTY_FIT, reason=choice.reason, detail=choice.detail,
+                       confidence=choice.confidence, margin=choice.margin,
+                       hypotheses=choice.hypotheses, angle_rad=tuple(
+                           float(cand.angle[q, strongest[q]]) if has[q] else math.nan
+                           for q in range(_NQ)),
+                       n_segments=tuple(int(cand.count[q, strongest[q]]) if has[q] else 0
+                                        for q in range(_NQ)))
+    angles = tuple(float(cand.angle[q, j]) if j >= 0 else math.nan
+                   for q, j in enumerate(best.lines))
+    return QuadrantFit(
+        angles, tuple(int(cand.count[q, j]) if j >= 0 else 0 for q, j in enumerate(best.lines)),
+        tuple(float(cand.support[q, j]) if j >= 0 else 0.0 for q, j in enumerate(best.lines)),
+        lateral=best.lateral, vertical=best.vertical, aspect=best.aspect,
+        residual=best.residual, confidence=choice.confidence, margin=choice.margin,
+        score=best.score,
+        hypotheses=choice.hypotheses, reason=choice.reason, detail=choice.detail)
+
+
+def candidates(segments: np.ndarray, rotation: np.ndarray, params: PrincipalLineParams,
+               lateral: np.ndarray | None = None, vertical: np.ndarray | None = None,
+               pixel: float = 0.005) -> Candidates | None:
+    """The candidate lines of each quadrant with their evidence (None: no segment ahead)."""
     n_ahead = len(segments)
     if n_ahead == 0:
-        return empty
+        return None
     evidence = [e for e in (lateral, vertical) if e is not None and len(e)]
     every = np.concatenate([segments, *evidence]) if evidence else segments
     pts, valid = derotate(every.reshape(-1, 2), rotation)             # one pass for all
@@ -96,7 +179,7 @@ def fit_quadrants(segments: np.ndarray, rotation: np.ndarray, params: PrincipalL
     ok = valid[:n_ahead].all(axis=1) & (sign[:, 0] == sign[:, 1]).all(axis=1) & \
         (ahead[:, :, 0] != 0).all(axis=1) & (ahead[:, :, 1] != 0).all(axis=1)
     if not ok.any():
-        return empty
+        return None
     quadrant = (2 * ~sign[ok, 0, 0] + sign[ok, 0, 1]).astype(np.intp)
     folded = np.abs(ahead[ok])                              # every quadrant onto (+, +)
     x, y = folded[:, :, 0], folded[:, :, 1]
@@ -107,66 +190,121 @@ def fit_quadrants(segments: np.ndarray, rotation: np.ndarray, params: PrincipalL
     # corridor, door tops and boards are short pieces near the camera
     r_safe = np.maximum(radius, max(params.min_radius, 1e-3))
     coverage = np.abs(np.log(r_safe[:, 0] / r_safe[:, 1]))
-    line = _candidates(seg_phi, coverage, quadrant, params)          # (4, K)
-    k = line.shape[1]
-    onehot_seg = _ONE_HOT[quadrant]                                  # (S, 4)
-    onehot_pt = np.repeat(onehot_seg, 2, axis=0)                     # (2S, 4)
-    q2 = np.repeat(quadrant, 2)
-    phi = np.arctan2(y, x).ravel()
-    xv, yv = x.ravel(), y.ravel()
-    moments = np.column_stack((xv * xv, yv * yv, xv * yv))
-    moments[radius.ravel() < params.min_radius] = 0.0
-    c = 0.5 / params.sigma_rad ** 2
-    for _ in range(params.iterations):                  # the seed's iterated covariance fit
-        theta = phi[:, None] - line[q2]
-        w = np.exp(-c * theta * theta)                               # (2S, K)
-        m = (onehot_pt.T @ (w[:, :, None] * moments[:, None, :]).reshape(len(w), -1))
-        m = m.reshape(_NQ, k, 3)                                      # sxx, syy, sxy
-        new = 0.5 * np.arctan2(2 * m[:, :, 2], m[:, :, 0] - m[:, :, 1])
-        line = np.where((m[:, :, 0] + m[:, :, 1] > 0) & (line >= 0), new, line)
-    d = seg_phi[:, None] - line[quadrant]
-    support = onehot_seg.T @ (np.exp(-c * d * d) * coverage[:, None])  # (4, K)
-    count = onehot_seg.T @ (np.abs(d) < 2 * params.sigma_rad)
+    line, support, count = _clusters(seg_phi, coverage, quadrant, folded, radius, params)
     usable = (count >= params.min_segments) & (line > 0) & (line < math.pi / 2)
     if evidence:
-        ev_pts, ev_valid = pts[n_ahead:].reshape(-1, 2), valid[n_ahead:].ravel()
-        ev_sign = np.repeat(np.where(np.arange(len(every) - n_ahead) < n_lat, -1.0, 1.0), 2)
-        usable &= _violations(line, ev_pts[ev_valid], ev_sign[ev_valid], params, pixel) < \
-            params.max_violations
-    # candidates that converged onto an earlier (stronger) one are dropped
-    same = np.abs(line[:, :, None] - line[:, None, :]) < 0.5 * params.sigma_rad
-    usable &= ~(same & _EARLIER[:k, :k] & usable[:, None, :]).any(axis=2)
-    choice = _select(line, np.where(usable, support, 0.0), usable, params.max_residual)
-    angles = tuple(float(line[q, j]) if j >= 0 else math.nan for q, j in enumerate(choice))
-    return QuadrantFit(angles,
-                       tuple(int(count[q, j]) if j >= 0 else 0 for q, j in enumerate(choice)),
-                       tuple(float(support[q, j]) if j >= 0 else 0.0
-                             for q, j in enumerate(choice)))
+        ev_valid = valid[n_ahead:].all(axis=1)
+        kind = np.where(np.arange(len(every) - n_ahead) < n_lat, -1.0, 1.0)
+        ev = _evidence(line, _evidence_points(pts[n_ahead:][ev_valid], kind[ev_valid],
+                                              params, pixel))
+    else:
+        zeros = np.zeros(line.shape)
+        ev = (zeros, zeros, zeros, zeros)
+    gap = line[:, None, :] - line[:, :, None]           # [q, j, i]: line i - line j
+    near = usable[:, None, :] & usable[:, :, None] & (np.abs(gap) < params.neighbour_rad)
+    return Candidates(np.where(usable, line, -1.0), np.where(usable, support, 0.0), count,
+                      *ev, usable, (near & (gap < 0)).any(axis=2),
+                      (near & (gap > 0)).any(axis=2))
 
 
 _ONE_HOT = np.eye(_NQ)
 _EARLIER = np.tril(np.ones((8, 8), bool), -1)        # [k, j]: j < k
 
 
-def _violations(line: np.ndarray, points: np.ndarray, sign: np.ndarray,
-                params: PrincipalLineParams, pixel: float) -> np.ndarray:
-    """(4, K) evidence end points contradicting each candidate edge.
+@dataclass(frozen=True, eq=False)
+class _EvidencePoints:
+    """End points of the wall (sign +1) and floor / ceiling (sign -1) segments in the
+    de-rotated image: quadrant, folded angle, whether the segment lies on its own side of the
+    point (inside for wall segments, outside for lateral ones) and the angular tolerance."""
+
+    quadrant: np.ndarray
+    phi: np.ndarray
+    sign: np.ndarray
+    own_side: np.ndarray
+    tol: np.ndarray
+
+
+def _evidence_points(segments: np.ndarray, kind: np.ndarray, params: PrincipalLineParams,
+                     pixel: float) -> _EvidencePoints:
+    points = segments.reshape(-1, 2)
+    other = segments[:, ::-1].reshape(-1, 2)          # the other end of each end point's segment
+    sign = np.repeat(kind, 2)
+    radius = np.sqrt(points[:, 0] ** 2 + points[:, 1] ** 2)
+    far = radius >= params.evidence_min_radius
+    points, other, sign, radius = points[far], other[far], sign[far], radius[far]
+    su, sv = np.where(points[:, 0] < 0, -1.0, 1.0), np.where(points[:, 1] < 0, -1.0, 1.0)
+    quadrant = (2 * (su < 0) + (sv > 0)).astype(np.intp)
+    phi = np.arctan2(np.abs(points[:, 1]), np.abs(points[:, 0]))
+    # which way the segment goes from this end, in the folded quadrant: towards larger
+    # angles (the floor / ceiling side) or smaller ones (the wall side)
+    du, dv = (other[:, 0] - points[:, 0]) * su, (other[:, 1] - points[:, 1]) * sv
+    outward = (-np.sin(phi) * du + np.cos(phi) * dv) > 0
+    own_side = np.where(sign > 0, ~outward, outward)
+    tol = params.evidence_tolerance_rad + params.evidence_margin_px * pixel / radius
+    return _EvidencePoints(quadrant, phi, sign, own_side, tol)
+
+
+def _evidence(line: np.ndarray, ep: _EvidencePoints
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(4, K) counts of evidence end points against and for each candidate edge.
 
     In the de-rotated image a wall lies between the horizontal axis and its two edges, the
     floor and the ceiling beyond them: an end point of a vertical segment (sign +1, on a
     wall) cannot lie beyond the true edge's angle, one of a lateral segment (sign -1, across
-    the floor or ceiling) cannot lie short of it. An inner line (floor tiles, door tops,
-    lights) has such end points on its wrong side. Points near the VP (the far end of the
-    corridor) are no evidence; the tolerance is 2 sigma plus `evidence_margin_px`.
+    the floor or ceiling) cannot lie short of it (violations). Wall structure stops at the
+    corners (door frames at the floor and ceiling) and floor structure at the walls (tile
+    joints): an end point on the line whose segment lies on its own side (wall segments
+    inside, lateral ones outside) is a structure end, evidence for a corner. Points near the
+    VP (the far end of the corridor) are no evidence; the tolerance is
+    `evidence_tolerance_rad` plus `evidence_margin_px` (blur lengthens segments).
     """
-    radius = np.sqrt(points[:, 0] ** 2 + points[:, 1] ** 2)
-    far = radius >= params.evidence_min_radius
-    points, sign, radius = points[far], sign[far], radius[far]
-    quadrant = (2 * (points[:, 0] < 0) + (points[:, 1] > 0)).astype(np.intp)
-    phi = np.arctan2(np.abs(points[:, 1]), np.abs(points[:, 0]))
-    tol = 2.0 * params.sigma_rad + params.evidence_margin_px * pixel / radius
-    beyond = sign[:, None] * (phi[:, None] - line[quadrant]) > tol[:, None]  # (P, K)
-    return _ONE_HOT[quadrant].T @ beyond
+    offset = ep.sign[:, None] * (ep.phi[:, None] - line[ep.quadrant])   # > 0: wrong side
+    beyond = offset > ep.tol[:, None]
+    on = (np.abs(offset) <= ep.tol[:, None]) & ep.own_side[:, None]
+    onehot = _ONE_HOT[ep.quadrant].T
+    wall, floor = (ep.sign > 0)[:, None], (ep.sign < 0)[:, None]
+    return (onehot @ (beyond & wall), onehot @ (beyond & floor), onehot @ (on & wall),
+            onehot @ (on & floor))
+
+
+def _clusters(seg_phi: np.ndarray, coverage: np.ndarray, quadrant: np.ndarray,
+              folded: np.ndarray, radius: np.ndarray, params: PrincipalLineParams
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(4, K) candidate lines: segments of a quadrant grouped by angle (a new group wherever
+    the sorted angles jump by more than `cluster_tolerance_rad`), the K groups of largest
+    log-depth coverage; each line is the seed's covariance fit (principal direction through
+    the VP) of its group's end points. Returns angles (-1 where a quadrant has fewer), the
+    groups' coverage and their segment counts."""
+    order = np.lexsort((seg_phi, quadrant))
+    q_sorted, phi_sorted = quadrant[order], seg_phi[order]
+    new = np.ones(len(order), bool)
+    new[1:] = (np.diff(phi_sorted) > params.cluster_tolerance_rad) | (np.diff(q_sorted) != 0)
+    group = np.empty(len(order), np.intp)
+    group[order] = np.cumsum(new) - 1
+    n_groups = int(group.max()) + 1
+    g_quadrant = q_sorted[new]
+    g_cover = np.bincount(group, weights=coverage, minlength=n_groups)
+    g_count = np.bincount(group, minlength=n_groups)
+    x, y = folded[:, :, 0], folded[:, :, 1]
+    near = radius < params.min_radius
+    mom = [np.bincount(group, weights=np.where(near, 0.0, v).sum(axis=1), minlength=n_groups)
+           for v in (x * x, y * y, x * y)]
+    g_angle = 0.5 * np.arctan2(2 * mom[2], mom[0] - mom[1])
+    fallback = np.bincount(group, weights=coverage * seg_phi, minlength=n_groups) / \
+        np.maximum(g_cover, 1e-12)
+    g_angle = np.where(mom[0] + mom[1] > 0, g_angle, fallback)
+    rank_order = np.lexsort((-g_cover, g_quadrant))
+    first = np.searchsorted(g_quadrant[rank_order], np.arange(_NQ))
+    rank = np.arange(n_groups) - first[g_quadrant[rank_order]]
+    k = params.candidates
+    keep = rank < k
+    sel = rank_order[keep]
+    line = np.full((_NQ, k), -1.0)
+    support, count = np.zeros((_NQ, k)), np.zeros((_NQ, k))
+    line[g_quadrant[sel], rank[keep]] = g_angle[sel]
+    support[g_quadrant[sel], rank[keep]] = g_cover[sel]
+    count[g_quadrant[sel], rank[keep]] = g_count[sel]
+    return line, support, count
 
 
 def _candidates(seg_phi: np.ndarray, weight: np.ndarray, quadrant: np.ndarray,
@@ -191,32 +329,6 @@ def _candidates(seg_phi: np.ndarray, weight: np.ndarray, quadrant: np.ndarray,
     angle = (order + 0.5) * (math.pi / 2 / bins)
     return np.where(np.take_along_axis(score, order, axis=1) > 0, angle, -1.0)
 
-
-@cache
-def _combinations(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every choice of one of k candidates or none (-1) per quadrant with at least three
-    lines: (C, 4) choices, clipped indices and the mask of the four-line ones."""
-    combos = np.array([c for c in itertools.product(range(-1, k), repeat=_NQ)
-                       if sum(x >= 0 for x in c) >= 3], np.intp)
-    return combos, np.maximum(combos, 0), (combos >= 0).all(axis=1)
-
-
-def _select(line: np.ndarray, support: np.ndarray, usable: np.ndarray,
-            max_residual: float) -> list[int]:
-    """One candidate (or -1) per quadrant: the strongest four-line choice whose log-slope
-    residual is within `max_residual`, else the strongest choice of three lines (which
-    determines the offsets exactly, without a check)."""
-    combos, index, four = _combinations(line.shape[1])
-    quad = np.arange(_NQ)
-    present = combos >= 0
-    allowed = (~present | usable[quad, index]).all(axis=1)
-    logt = np.log(np.tan(np.where(usable, line, 0.5)))[quad, index]        # (C, 4)
-    residual = (logt[:, 2] - logt[:, 0]) - (logt[:, 3] - logt[:, 1])
-    allowed &= ~four | (np.abs(residual) <= max_residual)
-    if not allowed.any():       # fewer than three usable quadrants: the strongest of each
-        return [int(np.argmax(support[q])) if usable[q].any() else -1 for q in range(_NQ)]
-    rank = np.where(allowed, (support[quad, index] * present).sum(axis=1) + 1e9 * four, -1.0)
-    return combos[int(np.argmax(rank))].tolist()
 
 
 def offsets(angle_rad: tuple[float, ...]) -> Offsets | None:

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cache
+from functools import lru_cache
 
 import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.vision.clutter import Clutter, clutter_textures
 
 #: R_c_from_k of a camera looking along the corridor, level: optical x = -y_k, y = -z_k,
 #: z = x_k (the columns are the corridor axes in the camera frame).
@@ -54,6 +55,7 @@ class CorridorScene:
     light_spacing_m: float = 3.0
     texture_px_per_m: float = 100.0
     seed: int = 0
+    clutter: Clutter | None = None   # vision.clutter: replaces the faces' standard decor
 
     def __post_init__(self) -> None:
         for key in ("width_m", "height_m", "length_m", "texture_px_per_m"):
@@ -121,6 +123,8 @@ def render_corridor(camera: CameraModel, *, y_m: float = 0.0, z_m: float = 0.0,
     big = camera.scaled(camera.width * supersample, camera.height * supersample)
     image = _ray_cast(big, rotation, np.array([x_m, y_m, z_m]), scene)
     image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+    if scene.clutter is not None and scene.clutter.vignette > 0:
+        image = _vignette(image, scene.clutter.vignette)
     image = degrade(image, noise, seed)
     ahead = rotation[:, 0]
     vp = None
@@ -145,6 +149,14 @@ def degrade(image: np.ndarray, noise: Noise, seed: int) -> np.ndarray:
         if ok:
             out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     return out
+
+
+def _vignette(image: np.ndarray, amount: float) -> np.ndarray:
+    h, w = image.shape[:2]
+    v, u = np.ogrid[:h, :w]
+    r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
+    gain = (1.0 - amount * r2).astype(np.float32)
+    return np.clip(image * gain[:, :, None] + 0.5, 0, 255).astype(np.uint8)
 
 
 # --- ray casting ----------------------------------------------------------------------------
@@ -179,6 +191,10 @@ def _ray_cast(camera: CameraModel, rotation: np.ndarray, origin: np.ndarray,
     face = np.where(which == 0, np.where(rays[:, 1] > 0, 0, 1),
                     np.where(which == 1, np.where(rays[:, 2] < 0, 2, 3),
                              np.where(rays[:, 0] > 0, 4, 5)))
+    clutter = scene.clutter
+    panel_colour = np.zeros((0, 3))
+    if clutter is not None and clutter.panels:   # door leaves swung into the corridor
+        face, t, hit, panel_colour = _panels(clutter, origin, rays, face, t, hit, half_h)
     ppm = scene.texture_px_per_m
     # texture coordinates (columns s, rows r, in texture pixels) of every face
     along = hit[:, 0] * ppm
@@ -186,7 +202,14 @@ def _ray_cast(camera: CameraModel, rotation: np.ndarray, origin: np.ndarray,
     up = (half_h - hit[:, 2]) * ppm                 # row 0 at the ceiling
     s = np.where(face < 4, along, across)
     r = np.where(face < 2, up, np.where(face < 4, across, up))
-    shade = _FACE_SHADE[face] / np.sqrt(1.0 + (t / 18.0) ** 2)
+    if clutter is None:
+        shade = _FACE_SHADE[face] / np.sqrt(1.0 + (t / 18.0) ** 2)
+    else:
+        face_shade = np.array([*clutter.face_shade, *([0.85] * len(panel_colour))])
+        shade = face_shade[face] / np.sqrt(1.0 + (t / clutter.falloff_m) ** 2)
+        if clutter.light_pool > 0:
+            pool = np.cos(2 * math.pi * hit[:, 0] / clutter.light_period_m)
+            shade *= np.where(face < 4, 1.0 + clutter.light_pool * (pool - 1) / 2, 1.0)
     h, w = camera.height, camera.width
     footprint = _footprint(s.reshape(h, w), r.reshape(h, w)).ravel()
     level = np.clip(np.floor(np.log2(np.maximum(footprint, 1.0))), 0, _MIP_LEVELS - 1)
@@ -200,8 +223,32 @@ def _ray_cast(camera: CameraModel, rotation: np.ndarray, origin: np.ndarray,
             tex = textures[f][lev]
             scale = 0.5 ** lev
             out[sel] = _sample(tex, s[sel] * scale, r[sel] * scale)
+    for k, colour in enumerate(panel_colour):
+        out[face == 6 + k] = colour
     out *= shade[:, None]
     return np.clip(out + 0.5, 0, 255).astype(np.uint8).reshape(h, w, 3)
+
+
+def _panels(clutter: Clutter, origin: np.ndarray, rays: np.ndarray, face: np.ndarray,
+            t: np.ndarray, hit: np.ndarray, half_h: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Nearer hits on the vertical panels (door leaves): faces 6, 7, ... and their
+    colours."""
+    colours = []
+    face, t, hit = face.copy(), t.copy(), hit.copy()
+    for k, p in enumerate(clutter.panels):
+        normal = np.array([-p.dy, p.dx])
+        denom = rays[:, :2] @ normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tp = ((np.array([p.x_m, p.y_m]) - origin[:2]) @ normal) / denom
+        point = origin + rays * np.nan_to_num(tp, nan=0.0, posinf=0.0, neginf=0.0)[:, None]
+        along = (point[:, 0] - p.x_m) * p.dx + (point[:, 1] - p.y_m) * p.dy
+        z = point[:, 2] + half_h
+        sel = (tp > 0) & (tp < t) & (along >= 0) & (along <= p.length_m) & \
+            (z >= p.z0_m) & (z <= p.z1_m)
+        face[sel], t[sel], hit[sel] = 6 + k, tp[sel], point[sel]
+        colours.append(p.colour)
+    return face, t, hit, np.array(colours, np.float32).reshape(-1, 3)
 
 
 def _sample(tex: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -231,12 +278,15 @@ def _footprint(s: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 # --- procedural textures (drawn in float, stored as a uint8 mip-map pyramid per face) -------
 
-@cache
+@lru_cache(maxsize=4)
 def _textures(scene: CorridorScene) -> tuple[tuple[np.ndarray, ...], ...]:
     rng = np.random.default_rng(scene.seed)
-    faces = (_wall(scene, rng, (198, 208, 214)), _wall(scene, rng, (188, 200, 212)),
-             _floor(scene, rng), _ceiling(scene, rng), _end_wall(scene, rng),
-             _end_wall(scene, rng))
+    if scene.clutter is not None:
+        faces = clutter_textures(scene, scene.clutter)
+    else:
+        faces = (_wall(scene, rng, (198, 208, 214)), _wall(scene, rng, (188, 200, 212)),
+                 _floor(scene, rng), _ceiling(scene, rng), _end_wall(scene, rng),
+                 _end_wall(scene, rng))
     pyramids = []
     for tex in faces:
         levels = [np.clip(tex + 0.5, 0, 255).astype(np.uint8)]

@@ -51,6 +51,14 @@ class FailureReason(enum.Enum):
     NO_FINITE_VP = "no finite VP"
     NO_ROTATION = "no rotation"
     NO_PRINCIPAL_LINE = "no principal line"
+    #: the candidate edges form no rectangle consistent with one camera position (their
+    #: log-slope residual, or the known aspect, rules out every choice)
+    INCONSISTENT_CROSS_SECTION = "inconsistent cross-section"
+    #: two clearly different cross-sections are about equally supported (confidence below
+    #: `cross_section.min_confidence`)
+    AMBIGUOUS_CROSS_SECTION = "ambiguous cross-section"
+    #: no cross-section within the temporal gate of the tracked offsets (vision.tracking)
+    OUTSIDE_GATE = "outside the temporal gate"
     FROZEN = "frozen"  # the camera's content stopped changing (vision.frozen)
 
 
@@ -162,8 +170,11 @@ class PrincipalLineParams:
     histogram_bins: int = param(90, "bins (over 90 deg) of the histogram that initialises "
                                     "each quadrant's line at its strongest mode",
                                 min=9, max=900)
-    candidates: int = param(3, "histogram modes per quadrant kept as candidate lines",
-                            min=1, max=8)
+    candidates: int = param(6, "candidate lines kept per quadrant (the groups of segments "
+                               "with the largest log-depth coverage)", min=1, max=8)
+    cluster_tolerance_rad: float = param(
+        0.006, "segments of a quadrant whose angles (through the VP) follow each other "
+               "within this form one candidate line", min=1e-4, max=0.2, unit="rad")
     max_residual: float = param(
         0.3, "four lines are consistent when their log-slope residual (see docs/vision.md) "
              "is below this; else the best consistent choice of three is used", min=0.01,
@@ -172,6 +183,17 @@ class PrincipalLineParams:
         2, "a candidate edge is refuted by this many end points on the wrong side of it: "
            "vertical segments (walls) beyond it, lateral ones (floor, ceiling) short of it",
         min=1, max=1000)
+    ambiguity_margin: float = param(
+        3.0, "a segment that also fits another axis within this many consensus thresholds "
+             "is ambiguous (on the image line joining two VPs) and not used", min=1.0,
+        max=100.0)
+    neighbour_rad: float = param(
+        0.06, "candidates closer than this are neighbours (a trim edge beside a corner)",
+        min=0.0, max=0.5, unit="rad")
+    evidence_tolerance_rad: float = param(
+        0.01, "an evidence end point within this angle of a candidate edge (plus "
+              "evidence_margin_px) is on it, farther it is on one side", min=0.0, max=0.5,
+        unit="rad")
     evidence_margin_px: float = param(
         3.0, "an evidence end point is on the wrong side only beyond 2 sigma plus this "
              "distance (blur lengthens segments)", min=0.0, max=50.0, unit="px")
@@ -189,6 +211,80 @@ class PrincipalLineParams:
 
 
 @dataclass(frozen=True)
+class CrossSectionParams:
+    """The choice of one candidate edge per quadrant as a whole rectangle (issue 14).
+
+    Every choice of candidates (or none) per quadrant is a hypothesis; the four edges of a
+    W x H rectangle seen from one camera position over-determine y / W, z / H and the aspect
+    H / W, so a hypothesis scores its edges' evidence plus the consistency of their
+    de-rotated log slopes (docs/vision.md, "Cross-section")."""
+
+    angle_sigma_rad: float = param(
+        0.008, "angular noise of an edge line, for the consistency chi-square", min=1e-4,
+        max=0.2, unit="rad")
+    max_chi2: float = param(9.0, "a hypothesis with a larger consistency chi-square (per "
+                                 "degree of freedom beyond the first: +3) is ruled out",
+                            min=0.1, max=1000.0)
+    consistency_gain: float = param(
+        2.5, "log-likelihood ratio of one redundant constraint met exactly (a fourth edge, "
+             "the known aspect) against chance", min=0.0, max=100.0)
+    detection_rate: float = param(0.86, "probability that a quadrant's corner is among its "
+                                        "candidate lines", min=0.01, max=0.99)
+    edge_bias: float = param(-1.96, "log-likelihood ratio (corner against clutter) of a "
+                                    "candidate line before its evidence", min=-100.0,
+                             max=100.0)
+    support_gain: float = param(0.37, "... per unit of log-depth coverage", min=0.0,
+                                max=100.0)
+    support_cap: float = param(2.5, "coverage counted at most per edge", min=0.1, max=100.0)
+    relative_support_gain: float = param(
+        2.36, "... times the coverage relative to the quadrant's best candidate", min=0.0,
+        max=100.0)
+    end_gain: float = param(0.37, "... per structure end on the line (door frames ending at "
+                                  "the floor, tile joints at the walls)", min=0.0, max=100.0)
+    end_cap: int = param(4, "structure ends counted at most per edge", min=0, max=1000)
+    violation_cost: float = param(1.77, "... lost per evidence end point on the wrong side "
+                                         "of the line", min=0.0, max=100.0)
+    violation_cap: int = param(3, "violations counted at most per edge", min=0, max=1000)
+    inner_neighbour_gain: float = param(
+        1.02, "... for another candidate just inside the line (trims lie inside corners)",
+        min=-100.0, max=100.0)
+    outer_neighbour_gain: float = param(-1.36, "... for another candidate just outside it",
+                                        min=-100.0, max=100.0)
+    max_candidates: int = param(4, "candidates per quadrant tried in hypotheses (the best by "
+                                   "their evidence)", min=1, max=8)
+    prune_llr: float = param(-4.0, "candidates whose evidence is below this are not tried "
+                                   "(clearly clutter)", min=-100.0, max=100.0)
+    typical_aspect: float = param(1.2, "centre of the prior on a corridor's height / width "
+                                       "(log-normal)", min=0.01, max=100.0)
+    aspect_spread: float = param(0.5, "spread of that prior (in log aspect)", min=0.01,
+                                 max=100.0)
+    aspect_sigma: float = param(0.04, "log-aspect tolerance of the known corridor aspect "
+                                      "(height / width from corridor_width_m, "
+                                      "corridor_height_m)", min=0.001, max=2.0)
+    min_aspect: float = param(0.33, "hypotheses implying a height / width below this are "
+                                    "ruled out", min=0.01, max=100.0)
+    max_aspect: float = param(3.0, "... or above this", min=0.01, max=100.0)
+    distinct_offset: float = param(
+        0.1, "hypotheses whose y_r or z_r differ by more than this are different "
+             "cross-sections (the margin is taken to the best different one)", min=0.001,
+        max=2.0)
+    min_confidence: float = param(
+        0.6, "below this confidence (the posterior of the chosen cross-section) the frame "
+             "is ambiguous: ok false", min=0.0, max=1.0)
+
+
+@dataclass(frozen=True)
+class OffsetPrior:
+    """A predicted offset (y_r, z_r) and its gate: hypotheses farther than `gate` in either
+    offset are ruled out, nearer ones pay 0.5 (d / sigma)^2 (vision.tracking makes these)."""
+
+    lateral: float
+    vertical: float
+    sigma: float
+    gate: float
+
+
+@dataclass(frozen=True)
 class EstimatorParams:
     """Every tunable of `CorridorEstimator` (a ROS node declares them from this tree)."""
 
@@ -196,6 +292,7 @@ class EstimatorParams:
     classify: ClassifyParams = field(default_factory=ClassifyParams)
     ransac: RansacParams = field(default_factory=RansacParams)
     principal_lines: PrincipalLineParams = field(default_factory=PrincipalLineParams)
+    cross_section: CrossSectionParams = field(default_factory=CrossSectionParams)
     min_segments: int = param(8, "fewer segments than this: no estimate", min=2, max=10000)
     corridor_width_m: float = param(0.0, "corridor width for metric y (0 = unknown)",
                                     min=0.0, max=100.0, unit="m")
@@ -306,6 +403,18 @@ class CorridorResult:
     inliers: tuple[int, int, int]
     residuals_rad: tuple[float, float, float]
     timings_ms: dict[str, float]
+    #: confidence in the chosen cross-section, the logistic of `margin` (1: no different
+    #: hypothesis; 0.5: a different one scores as well); None when there is no pose
+    confidence: float | None = None
+    #: score of the chosen cross-section minus that of the best clearly different one
+    margin: float | None = None
+    #: height / width the chosen edges imply (None with fewer than three edges)
+    aspect: float | None = None
+    #: the best few distinct cross-sections, best first: (y_r, z_r, score), without the
+    #: temporal gate (the choice may be another one when a prior gated the frame)
+    hypotheses: tuple[tuple[float, float, float], ...] = ()
+    #: score (log posterior odds against clutter) of the chosen cross-section
+    score: float | None = None
 
     @property
     def n_segments(self) -> int:

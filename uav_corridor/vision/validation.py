@@ -24,12 +24,23 @@ import cv2
 import numpy as np
 
 from uav_corridor.common.camera_model import CameraModel
+from uav_corridor.vision.clutter import random_clutter
 from uav_corridor.vision.estimator import CorridorEstimator
-from uav_corridor.vision.synthetic import CorridorScene, render_corridor
+from uav_corridor.vision.synthetic import (
+    NOISE_LEVELS,
+    CorridorScene,
+    Noise,
+    render_corridor,
+)
 from uav_corridor.vision.types import EstimatorParams, FailureReason
 
 SUCCESS_ROTATION_DEG = 3.0
 SUCCESS_OFFSET = 0.15
+#: an offset error above this on a frame reported ok is a *wrong answer* (issue 14)
+WRONG_OFFSET = 0.2
+#: the cluttered corridors of issue 14: half-width and half-height ranges (m)
+CLUTTER_HALF_WIDTH_M = (0.9, 1.6)
+CLUTTER_HALF_HEIGHT_M = (1.1, 1.5)
 
 
 class ValidationError(Exception):
@@ -38,7 +49,11 @@ class ValidationError(Exception):
 
 @dataclass(frozen=True)
 class Case:
-    """One synthetic frame: normalised offsets, attitude (rad), noise level and seed."""
+    """One synthetic frame: normalised offsets, attitude (rad), noise level and seed.
+
+    `clutter_seed` >= 0 renders a cluttered corridor of random size drawn from that seed
+    (`cluttered_scene`) instead of the standard one; `noise` "random" draws the blur, noise
+    and JPEG quality from `seed` (`random_noise`)."""
 
     y_r: float = 0.0
     z_r: float = 0.0
@@ -47,6 +62,7 @@ class Case:
     yaw_rad: float = 0.0
     noise: str = "moderate"
     seed: int = 0
+    clutter_seed: int = -1
 
 
 @dataclass(frozen=True)
@@ -59,6 +75,13 @@ class CaseResult:
     y_error: float              # estimate - truth, nan when no pose
     z_error: float
     ms: float
+    confidence: float = math.nan  # the estimate's confidence (nan when none)
+
+    @property
+    def wrong(self) -> bool:
+        """Reported ok with an offset error above `WRONG_OFFSET` (the dangerous case)."""
+        return bool(self.ok and not (abs(self.y_error) <= WRONG_OFFSET
+                                     and abs(self.z_error) <= WRONG_OFFSET))
 
     @property
     def success(self) -> bool:
@@ -80,6 +103,9 @@ class Summary:
     p90_abs_y: float
     p90_abs_z: float
     median_ms: float
+    wrong_rate: float = math.nan      # wrong answers (`CaseResult.wrong`) over all frames
+    wrong_y_rate: float = math.nan    # ... counting only y_r, only z_r
+    wrong_z_rate: float = math.nan
 
 
 def rotation_error_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -100,6 +126,44 @@ def random_cases(n: int, seed: int = 0, *, y_max: float = 0.6, z_max: float = 0.
         out.append(Case(float(y), float(z), float(roll), float(pitch), float(yaw), noise,
                         seed * 100003 + i))
     return out
+
+
+def cluttered_cases(n: int, seed: int = 0, *, offset_max: float = 0.8,
+                    yaw_max_rad: float = math.radians(15),
+                    tilt_max_rad: float = math.radians(10)) -> list[Case]:
+    """Issue 14's evaluation set: each case a cluttered corridor of its own (random size and
+    decor), offsets to +-`offset_max` of the half sizes, yaw to +-15 deg, pitch and roll to
+    +-10 deg, random blur, noise and JPEG. Seeds of different `seed` values do not overlap
+    (hold out a seed range to check that tuned parameters generalise)."""
+    rng = np.random.default_rng(seed + 2**20)
+    out = []
+    for i in range(n):
+        y, z = rng.uniform(-offset_max, offset_max, 2)
+        roll, pitch = rng.uniform(-tilt_max_rad, tilt_max_rad, 2)
+        yaw = rng.uniform(-yaw_max_rad, yaw_max_rad)
+        key = seed * 100003 + i
+        out.append(Case(float(y), float(z), float(roll), float(pitch), float(yaw), "random",
+                        key, key))
+    return out
+
+
+def cluttered_scene(clutter_seed: int) -> tuple[CorridorScene, float]:
+    """The cluttered corridor of a seed and the camera's distance from its entrance (m)."""
+    rng = np.random.default_rng(clutter_seed)
+    width = 2 * float(rng.uniform(*CLUTTER_HALF_WIDTH_M))
+    height = 2 * float(rng.uniform(*CLUTTER_HALF_HEIGHT_M))
+    length = float(rng.uniform(15.0, 30.0))
+    x_m = float(rng.uniform(0.3, 5.0))
+    clutter = random_clutter(rng, width, height, length, x_m, clutter_seed)
+    return CorridorScene(width_m=width, height_m=height, length_m=length, clutter=clutter,
+                         seed=clutter_seed), x_m
+
+
+def random_noise(seed: int) -> Noise:
+    """Blur 0.3-1.4 px, noise 1-10 grey levels and JPEG quality 40-95, from a seed."""
+    rng = np.random.default_rng(seed + 2**21)
+    return Noise(float(rng.uniform(0.3, 1.4)), float(rng.uniform(1.0, 10.0)),
+                 int(rng.integers(40, 96)))
 
 
 def sweep_cases(seed: int = 0, per_point: int = 3) -> dict[str, list[Case]]:
@@ -129,15 +193,32 @@ def sweep_cases(seed: int = 0, per_point: int = 3) -> dict[str, list[Case]]:
     return sweeps
 
 
-def run_case(estimator: CorridorEstimator, case: Case,
-             scene: CorridorScene | None = None) -> CaseResult:
+def render_case(camera: CameraModel, case: Case, scene: CorridorScene | None = None):
+    """The `SyntheticFrame` of a case (its cluttered scene when it has a clutter seed)."""
+    x_m = 0.5
+    if scene is None and case.clutter_seed >= 0:
+        scene, x_m = cluttered_scene(case.clutter_seed)
     scene = scene or CorridorScene()
-    frame = render_corridor(estimator.camera, y_m=case.y_r * scene.width_m / 2,
-                            z_m=case.z_r * scene.height_m / 2, roll_rad=case.roll_rad,
-                            pitch_rad=case.pitch_rad, yaw_rad=case.yaw_rad, scene=scene,
-                            noise=case.noise, seed=case.seed)
+    noise = random_noise(case.seed) if case.noise == "random" else NOISE_LEVELS[case.noise]
+    return render_corridor(camera, y_m=case.y_r * scene.width_m / 2,
+                           z_m=case.z_r * scene.height_m / 2, roll_rad=case.roll_rad,
+                           pitch_rad=case.pitch_rad, yaw_rad=case.yaw_rad, x_m=x_m,
+                           scene=scene, noise=noise, seed=case.seed)
+
+
+def run_case(estimator: CorridorEstimator, case: Case,
+             scene: CorridorScene | None = None, image: np.ndarray | None = None
+             ) -> CaseResult:
+    """Render (or take the given rendering of) a case, estimate and compare."""
+    frame = render_case(estimator.camera, case, scene)
+    return score_case(estimator, case, frame, frame.image if image is None else image)
+
+
+def score_case(estimator: CorridorEstimator, case: Case, frame, image: np.ndarray
+               ) -> CaseResult:
+    """Estimate on `image` and compare with the truth of `frame` (a `SyntheticFrame`)."""
     t0 = time.perf_counter()
-    result = estimator.estimate(frame.image)
+    result = estimator.estimate(image)
     ms = 1e3 * (time.perf_counter() - t0)
     rot = rotation_error_deg(result.rotation, frame.rotation) \
         if result.rotation is not None else math.nan
@@ -146,7 +227,9 @@ def run_case(estimator: CorridorEstimator, case: Case,
         vp = math.dist(result.vanishing_point, frame.vanishing_point)
     y_err = result.lateral - frame.lateral if result.lateral is not None else math.nan
     z_err = result.vertical - frame.vertical if result.vertical is not None else math.nan
-    return CaseResult(case, result.ok, result.reason, rot, vp, y_err, z_err, ms)
+    confidence = getattr(result, "confidence", None)
+    return CaseResult(case, result.ok, result.reason, rot, vp, y_err, z_err, ms,
+                      math.nan if confidence is None else float(confidence))
 
 
 def run_cases(camera: CameraModel, cases: Iterable[Case], params: EstimatorParams | None = None,
@@ -172,7 +255,10 @@ def summarise(results: Sequence[CaseResult]) -> Summary:
         p90_rotation_deg=stat([r.rotation_error_deg for r in ok], 90),
         p90_abs_y=stat([abs(r.y_error) for r in ok], 90),
         p90_abs_z=stat([abs(r.z_error) for r in ok], 90),
-        median_ms=stat([r.ms for r in results], 50))
+        median_ms=stat([r.ms for r in results], 50),
+        wrong_rate=sum(r.wrong for r in results) / n,
+        wrong_y_rate=sum(r.ok and not abs(r.y_error) <= WRONG_OFFSET for r in results) / n,
+        wrong_z_rate=sum(r.ok and not abs(r.z_error) <= WRONG_OFFSET for r in results) / n)
 
 
 def sweep_value(name: str, case: Case) -> float | str:
