@@ -9,6 +9,7 @@ picks a door edge for a corner and is 0.3 off in z_r; the gated node holds the t
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -117,7 +118,7 @@ def jumps(received: list[tuple[float, float]], truth: dict[float, float]) -> lis
     """|z_r - truth| of each published frame, and |change| between consecutive ones."""
     values = [z for _, z in received]
     off = [abs(z - truth[round(t, 3)]) for t, z in received]
-    return off + [abs(b - a) for a, b in zip(values, values[1:], strict=False)]
+    return off + [abs(b - a) for a, b in itertools.pairwise(values)]
 
 
 def truth_by_stamp(frames: list) -> dict[float, float]:
