@@ -1,10 +1,11 @@
 """camera_node: a V4L2 device, network stream, video file or image directory -> Image + CameraInfo.
 
 The capture thread (`camera.grabber.FrameGrabber`) reads the source, stamps each frame at
-capture with the node clock (sim time under use_sim_time) and keeps only the newest; a guard
-condition wakes the executor, which processes (rectify / resize / encoding) and publishes that
-frame, so a slow consumer drops frames instead of queueing them. A lost live source is reopened
-with exponential back-off and reported on /diagnostics; the node never exits on its own.
+capture with the node clock (sim time under use_sim_time) and keeps only the newest; a
+`ros.wakeup.Wakeup` wakes the executor, which processes (rectify / resize / encoding) and
+publishes that frame, so a slow consumer drops frames instead of queueing them. A lost live
+source is reopened with exponential back-off and reported on /diagnostics; the node never
+exits on its own.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from uav_corridor.ros.conversions.image import array_to_image, model_to_camera_i
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
+from uav_corridor.ros.wakeup import Wakeup
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
 
@@ -83,7 +85,7 @@ class CameraNode(Node):
         self._last_error = ""
         self._last_seq = 0
         self._sizes_seen: set[tuple[int, int]] = set()
-        self._wake = self.create_guard_condition(self._on_wake)
+        self._wake = Wakeup(self, self._on_wake)  # not a guard condition: EventsExecutor
         self._wake_lock = threading.Lock()
         self._closing = False
         self.grabber = FrameGrabber(

@@ -1,43 +1,115 @@
-"""Run a node the way `ros2 run` does: init from argv, spin, shut down cleanly."""
+"""Run a node the way `ros2 run` does: init from argv, spin, shut down cleanly.
+
+The executor is rclpy's `EventsExecutor` (`rclpy.experimental`): callbacks are dispatched
+from rcl's event hooks instead of a wait set rebuilt in Python on every turn, which costs a
+third to a half of the CPU per message of `SingleThreadedExecutor` (docs/realtime.md).
+`UAV_CORRIDOR_EXECUTOR=single` (or `multi`) in the environment selects rclpy's Python
+executors instead (the graph file's `executor:` key sets it per process).
+
+Two behaviours of the installed EventsExecutor (rclpy 7.1, Jazzy) shape `spin`:
+- `spin()` and `spin_once()` without a timeout busy-wait (a core at 80 % with nothing to
+  do), so the loop here calls `spin_once(timeout_sec=...)`, which sleeps;
+- it refuses guard conditions ("Guard conditions not supported"), so a node that has one
+  runs on `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way
+  for a node's own threads to wake any executor.
+"""
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import (
+    Executor,
     ExternalShutdownException,
     MultiThreadedExecutor,
     SingleThreadedExecutor,
 )
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+
+#: environment variable choosing the executor: one of EXECUTORS
+EXECUTOR_ENV = "UAV_CORRIDOR_EXECUTOR"
+EXECUTORS = ("events", "single", "multi")
+DEFAULT_EXECUTOR = "events"
+#: longest sleep of one spin turn: how soon a shutdown is noticed when nothing else happens
+SPIN_STEP_S = 0.5
+
+
+class ExecutorChoiceError(ValueError):
+    """An unknown executor name in UAV_CORRIDOR_EXECUTOR."""
+
+
+def executor_kind(environ: dict[str, str] | None = None) -> str:
+    """The executor named by UAV_CORRIDOR_EXECUTOR (default `events`)."""
+    value = (environ if environ is not None else os.environ).get(EXECUTOR_ENV, "")
+    kind = value.strip().lower() or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise ExecutorChoiceError(f"{EXECUTOR_ENV}={value!r}: one of {', '.join(EXECUTORS)}")
+    return kind
+
+
+def executor_kind_for(nodes: Iterable[Node], wanted: str) -> str:
+    """`wanted`, unless it is `events` and a node has a guard condition (which the
+    EventsExecutor refuses): then `single`."""
+    if wanted == "events" and any(node.guards for node in nodes):
+        return "single"
+    return wanted
+
+
+def make_executor(kind: str, context: Context | None = None, threads: int = 2) -> Executor:
+    """A new executor of `kind` (EXECUTORS) on `context`."""
+    if kind == "events":
+        return EventsExecutor(context=context)
+    if kind == "multi":
+        return MultiThreadedExecutor(max(threads, 2), context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ExecutorChoiceError(f"unknown executor {kind!r}: one of {', '.join(EXECUTORS)}")
+
+
+def spin(executor: Executor, context: Context, step_s: float = SPIN_STEP_S) -> None:
+    """Spin until the context shuts down (a SIGINT raises KeyboardInterrupt, a SIGTERM
+    ExternalShutdownException, as rclpy's own spin does); every executor kind sleeps
+    between events (see the module docstring)."""
+    while context.ok():
+        executor.spin_once(timeout_sec=step_s)
 
 
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
              threads: int = 1) -> int:
     """Create the node from `args` (argv with --ros-args ...) and spin it until shutdown.
 
-    Bad ROS arguments or parameter values end the process with one line on stderr and
-    exit code 2, never a traceback.
+    Bad ROS arguments, parameter values or executor names end the process with one line on
+    stderr and exit code 2, never a traceback. `threads` > 1 asks for rclpy's
+    MultiThreadedExecutor.
     """
     argv = list(sys.argv if args is None else args)
     name = argv[0] if argv else "node"
+    try:
+        wanted = "multi" if threads > 1 else executor_kind()
+    except ExecutorChoiceError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # rclpy raises RCLError subclasses for bad --ros-args
         print(f"{name}: error: invalid ROS arguments: {_one_line(exc)}", file=sys.stderr)
         return 2
+    context = rclpy.get_default_context()
     try:
         node = make_node()
     except Exception as exc:  # parameter type/range errors, bad config values
         print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+    executor = make_executor(executor_kind_for([node], wanted), context, threads)
     executor.add_node(node)
     try:
-        executor.spin()
+        spin(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
