@@ -20,6 +20,7 @@ from uav_corridor.util.health import Level
 
 T0_NS = 1_704_067_200_000_000_000
 BEST_EFFORT = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _pose_bag(path: Path, n: int, options: WriterOptions | None = None) -> None:
@@ -29,12 +30,13 @@ def _pose_bag(path: Path, n: int, options: WriterOptions | None = None) -> None:
                                  T0_NS + i * 1_000_000)
 
 
-def _start(executor: Any, bag: Path, **overrides: Any) -> tuple[BagPlayer, list[Any]]:
+def _start(executor: Any, bag: Path, sink_qos: QoSProfile = BEST_EFFORT, **overrides: Any
+           ) -> tuple[BagPlayer, list[Any]]:
     """A /pose sink, then a player of `bag` (rate 0 unless overridden)."""
     sink = Node("player_sink", context=executor.context)
     executor.add_node(sink)
     got: list[Any] = []
-    sink.create_subscription(type(pose_message(0, 0)), "/pose", got.append, BEST_EFFORT)
+    sink.create_subscription(type(pose_message(0, 0)), "/pose", got.append, sink_qos)
     player = BagPlayer(context=executor.context, parameter_overrides=node_parameters(
         "bag_player", bag_path=str(bag), delay_s=1.0, exit_when_done=False,
         **{"rate": 0.0, **overrides}))
@@ -42,8 +44,9 @@ def _start(executor: Any, bag: Path, **overrides: Any) -> tuple[BagPlayer, list[
     return player, got
 
 
-def _play(executor: Any, spin_until: Any, bag: Path) -> tuple[BagPlayer, list[Any]]:
-    player, got = _start(executor, bag)
+def _play(executor: Any, spin_until: Any, bag: Path, sink_qos: QoSProfile = BEST_EFFORT
+          ) -> tuple[BagPlayer, list[Any]]:
+    player, got = _start(executor, bag, sink_qos)
     assert spin_until(player.finished.is_set, 30)
     spin_until(lambda: False, 0.3)
     return player, got
@@ -57,8 +60,10 @@ def test_truncated_bag_plays_what_was_recovered_and_reports_it(
     cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
     recovered = BagReader(cut).summary().message_count
     assert 0 < recovered < 400
-    player, got = _play(executor, spin_until, cut)
+    player, got = _play(executor, spin_until, cut, RELIABLE)
     assert player.published == recovered
+    # the bag offers the default (reliable) QoS: every message reaches the sink, in time
+    assert spin_until(lambda: len(got) >= recovered, 30)
     assert [m.pose.position.x for m in got] == [pose_message(i, 0).pose.position.x
                                                 for i in range(recovered)]
     assert player.problems and "truncated" in player.problems[0]

@@ -162,7 +162,13 @@ def test_recorder_killed_hard_leaves_complete_chunks_readable(
     proc = node_process("bag_recorder", "-p", f"output:={bag}", "-p", "regex:=^/proc/",
                         "-p", "discovery_period_s:=0.1", "-p", "max_chunk_age_s:=0.1")
     _publish_until(executor, spin_until, bag, 25)
-    spin_until(lambda: False, 0.6)  # longer than max_chunk_age_s: the chunks are on disk
+
+    def on_disk() -> bool:  # both topics in complete chunks (max_chunk_age_s hands them over)
+        counts = {t.name: t.message_count for f in bag.glob("*.mcap")
+                  for t in BagReader(f).summary().topics}
+        return counts.get("/proc/image", 0) > 0 and counts.get("/proc/pose", 0) > 0
+
+    assert spin_until(on_disk, 30), proc.output()
     proc.proc.kill()
     proc.proc.wait(10)
     (mcap,) = bag.glob("*.mcap")
