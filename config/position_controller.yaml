@@ -101,6 +101,8 @@ position_controller:
       idle_thrust: 0.0
       # time at idle thrust after arming before a takeoff starts (flight controllers arm only at low throttle) [s] (range 0.0 .. 5.0)
       arm_settle_s: 0.5
+      # with a radio link that reports the vehicle's arming (MAVLink HEARTBEAT), the takeoff waits at idle thrust until the vehicle reports armed; not armed this long after the arm request: the takeoff is aborted (disarmed, counted) [s] (range 0.5 .. 60.0)
+      arm_confirm_timeout_s: 5.0
       # time into the climb by which the vehicle must have left the ground, or the takeoff is aborted (disarmed) [s] (range 0.1 .. 30.0)
       takeoff_check_s: 2.0
       # climb that counts as having left the ground (at most half the reference's climb by the check) [m] (range 0.01 .. inf)
@@ -118,6 +120,17 @@ position_controller:
       recover: true
       # corridor offsets older than this are ignored [s] (range 0.01 .. inf)
       vision_timeout_s: 0.2
+      # a controller (re)started while its first fresh odometry shows the vehicle in the air (above mission.touchdown_height_m, or faster than touchdown_speed_m_s) hovers where it is; false: it starts disarmed and commands a disarm
+      resume_in_flight: true
+    not_flying:
+      # watch for a vehicle that does not fly as commanded (a receiver failsafe, a disarm the ground station did not ask for)
+      enabled: true
+      # window over which the measured and the expected vertical acceleration are compared [s] (range 0.1 .. 5.0)
+      window_s: 0.6
+      # not flying once the vehicle accelerates upward this much less than its commanded thrust should make it (no climb under climb thrust, a descent under hover thrust), weighted over the window [m/s^2] (range 0.5 .. 20.0)
+      accel_deficit_m_s2: 3.0
+      # the deficit must last this long [s] (range 0.0 .. 5.0)
+      confirm_s: 0.1
     # control tick rate [Hz] (range 1.0 .. 1000.0)
     rate_hz: 200.0
     # also tick as soon as new odometry arrives (lowest latency; the timer keeps running)

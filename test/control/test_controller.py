@@ -13,10 +13,12 @@ from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.common.measurements import CorridorOffsetMeasurement
 from uav_corridor.control.controller import (
     ControllerConfig,
+    NotFlyingConfig,
     Phase,
     PositionController,
     State,
     StateError,
+    TickReason,
     VehicleConfig,
 )
 
@@ -26,8 +28,9 @@ DT = 0.005  # 200 Hz
 MASS, MAX_THRUST = 0.5, 12.0
 
 
-def make(law: str = "pid", **mission) -> PositionController:
-    cfg = ControllerConfig(law=law, vehicle=VehicleConfig(MASS, MAX_THRUST))
+def make(law: str = "pid", not_flying: bool = True, **mission) -> PositionController:
+    cfg = ControllerConfig(law=law, vehicle=VehicleConfig(MASS, MAX_THRUST),
+                           not_flying=NotFlyingConfig(enabled=not_flying))
     if mission:
         cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, **mission))
     return PositionController(cfg, CorridorGeometry())
@@ -199,8 +202,8 @@ def test_non_finite_command_gives_the_safe_command() -> None:
 
 
 @pytest.mark.parametrize(("action", "phase_needed"), [
-    ("takeoff", "arm first"), ("follow_corridor", "phase is disarmed"),
-    ("land", "phase is disarmed"),
+    ("takeoff", "arm first"), ("follow_corridor", "phase is starting"),
+    ("land", "phase is starting"),
 ])
 def test_requests_refused_in_the_wrong_phase(action: str, phase_needed: str) -> None:
     ctrl = make()
@@ -229,7 +232,9 @@ def test_takeoff_waits_at_idle_after_arming() -> None:
 ])
 def test_a_takeoff_that_does_not_leave_the_ground_is_aborted(
         climb_speed: float, lifted_m: float, aborted: bool) -> None:
-    ctrl = make(climb_speed_m_s=climb_speed, arm_settle_s=0.5, takeoff_check_s=2.0)
+    # the check itself (the not-flying check, on by default, aborts sooner: below)
+    ctrl = make(climb_speed_m_s=climb_speed, arm_settle_s=0.5, takeoff_check_s=2.0,
+                not_flying=False)
     ctrl.update_state(State.from_arrays(0.0, (1, 0, 0), (0, 0, 0), (0, 0, 0, 1)))
     assert ctrl.arm(True, 0.0).ok and ctrl.takeoff(0.0).ok
     t, reasons = 0.0, set()
@@ -243,7 +248,7 @@ def test_a_takeoff_that_does_not_leave_the_ground_is_aborted(
     assert (ctrl.phase is Phase.DISARMED) is aborted
     assert ctrl.takeoff_aborts == int(aborted)
     if aborted:
-        assert any("did not leave the ground" in r for r in reasons)
+        assert TickReason.TAKEOFF_ABORTED in reasons
         assert not ctrl.tick(t).command.armed  # stays disarmed: arming again is the caller's
 
 

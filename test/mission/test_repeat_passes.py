@@ -131,3 +131,28 @@ def test_the_mission_node_publishes_the_way_back_as_a_path(ros_context: object,
               for p in paths[0].poses]
     assert points == list(way_back) and paths[0].header.frame_id == "world"
     assert node.core.phase is MissionPhase.RETURN
+
+
+def test_the_mission_node_sees_every_controller_phase_change(ros_context: object,
+                                                             executor: object,
+                                                             spin_until: object) -> None:
+    """A restart's "starting" and the "hover" right after it are published back to back:
+    the mission node's subscription must hand both to the sequencer (finding R10)."""
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from uav_corridor.ros import qos, topics
+    from uav_corridor.ros.mission_node import MissionNode
+    from uav_corridor.ros.testing import node_parameters
+
+    node = MissionNode(context=ros_context, parameter_overrides=node_parameters("mission_node"))
+    controller = Node("fake_controller", context=ros_context)  # type: ignore[arg-type]
+    for n in (node, controller):
+        executor.add_node(n)  # type: ignore[attr-defined]
+    phases = controller.create_publisher(String, topics.CONTROLLER_PHASE, qos.LATCHED)
+    phases.publish(String(data="hover"))
+    assert spin_until(lambda: node._controller_phase == "hover", 5.0)  # type: ignore[operator]
+    for text in ("failsafe", "starting", "hover"):
+        phases.publish(String(data=text))
+    assert spin_until(lambda: node.core.controller_restarts == 1, 5.0)  # type: ignore[operator]
+    assert node.core.failsafes == 1

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from uav_corridor.mission.sequencer import MissionPhase, MissionPlan, MissionSequencer
+import dataclasses
+
+from uav_corridor.mission.sequencer import (
+    MissionFailure,
+    MissionPhase,
+    MissionPlan,
+    MissionSequencer,
+)
 
 PLAN = MissionPlan(hover_start_s=2.0, hover_end_s=1.0, ready_timeout_s=5.0,
                    step_timeout_s=30.0, max_request_attempts=2, retry_interval_s=0.5)
@@ -93,3 +100,66 @@ def test_takeoffs_that_never_leave_the_ground_fail_the_mission() -> None:
     assert ctl.calls == ["arm", "takeoff", "arm", "takeoff"]
     assert seq.phase is MissionPhase.FAILED and seq.takeoff_aborts == 2
     assert "did not leave the ground" in seq.reason
+
+
+def test_a_controller_restart_in_the_corridor_resumes_it() -> None:
+    """Finding R10: the restarted controller comes up hovering where the vehicle is."""
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    run(seq, ctl, {3.0: "hover", 7.0: "starting", 7.5: "hover", 15.0: "hover",
+                   20.0: "disarmed"}, 40.0)
+    assert ctl.calls == ["arm", "takeoff", "follow_corridor", "follow_corridor", "land"]
+    assert seq.phase is MissionPhase.DONE and seq.controller_restarts == 1
+
+
+def test_phase_changes_between_updates_are_not_missed() -> None:
+    """mission_node feeds every phase message: a restart's "starting" may last less than
+    one mission tick, a takeoff abort's "disarmed" too."""
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    run(seq, ctl, {3.0: "hover"}, 6.0)
+    assert seq.phase is MissionPhase.CORRIDOR
+    seq.observe_controller("starting")  # between two updates
+    request = seq.update(6.2, "hover", True)
+    assert request is not None and request.service == "follow_corridor"
+
+    seq = MissionSequencer(PLAN)
+    seq.update(0.0, "disarmed", True)
+    for t, service in ((0.1, "arm"), (0.2, "takeoff")):
+        request = seq.update(t, "idle" if service == "takeoff" else "disarmed", True)
+        assert request is not None and request.service == service
+        seq.on_reply(request, True, "ok", t)
+    seq.observe_controller("takeoff")
+    seq.observe_controller("disarmed")  # aborted, and reported before the next update
+    seq.update(2.0, "disarmed", True)
+    assert seq.takeoff_aborts == 1 and seq.phase is MissionPhase.ARMING
+
+
+def test_a_restart_while_landing_asks_for_the_landing_again() -> None:
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    run(seq, ctl, {3.0: "hover", 12.0: "hover", 14.0: "starting", 14.2: "hover",
+                   25.0: "disarmed"}, 40.0)
+    assert ctl.calls == ["arm", "takeoff", "follow_corridor", "land", "land"]
+    assert seq.phase is MissionPhase.DONE
+
+
+def test_not_flying_fails_the_mission_by_default() -> None:
+    """Finding R5: the controller stopped a vehicle that did not fly as commanded."""
+    seq, ctl = MissionSequencer(PLAN), FakeController()
+    run(seq, ctl, {3.0: "hover", 7.0: "not_flying", 8.0: "disarmed"}, 40.0)
+    assert seq.phase is MissionPhase.FAILED and seq.failure is MissionFailure.NOT_FLYING
+    assert seq.reason == MissionFailure.NOT_FLYING.value and seq.not_flying_stops == 1
+    assert ctl.calls == ["arm", "takeoff", "follow_corridor"]  # never armed again
+
+
+def test_not_flying_with_the_rearm_policy_flies_the_mission_again() -> None:
+    plan = dataclasses.replace(PLAN, rearm_when_not_flying=1)
+    seq, ctl = MissionSequencer(plan), FakeController()
+    run(seq, ctl, {3.0: "hover", 7.0: "not_flying", 8.0: "disarmed", 12.0: "hover",
+                   20.0: "hover", 30.0: "disarmed"}, 40.0)
+    assert ctl.calls == ["arm", "takeoff", "follow_corridor", "arm", "takeoff",
+                         "follow_corridor", "land"]
+    assert seq.phase is MissionPhase.DONE and seq.rearms == 1
+
+    seq, ctl = MissionSequencer(plan), FakeController()
+    run(seq, ctl, {3.0: "hover", 7.0: "not_flying", 8.0: "disarmed", 12.0: "hover",
+                   14.0: "not_flying", 15.0: "disarmed"}, 40.0)
+    assert seq.failure is MissionFailure.NOT_FLYING and seq.rearms == 1  # only once

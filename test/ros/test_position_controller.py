@@ -16,6 +16,7 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from uav_corridor.common.measurements import StateEstimate
+from uav_corridor.control.controller import TickReason
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.conversions.command import joy_to_command
 from uav_corridor.ros.conversions.odometry import estimate_to_odometry
@@ -37,7 +38,8 @@ class Harness:
         self.phases: list[str] = []
         self.node.create_subscription(Joy, topics.COMMAND, self.commands.append, qos.COMMAND)
         self.node.create_subscription(String, topics.CONTROLLER_PHASE,
-                                      lambda m: self.phases.append(m.data), qos.LATCHED)
+                                      lambda m: self.phases.append(m.data),
+                                      qos.LATCHED_EVENTS)
         self.odom = self.node.create_publisher(Odometry, topics.ODOMETRY, qos.STATE)
         self.goal = self.node.create_publisher(PoseStamped, topics.GOAL, qos.STATE)
         self.path = self.node.create_publisher(Path, topics.PATH, qos.STATE)
@@ -71,9 +73,16 @@ def h(ros_context: Any, executor: Any, spin_until: Any) -> Harness:
     return Harness(ros_context, executor, spin_until, mission__arm_settle_s=1.0)
 
 
+def ticks(h: Harness) -> int:
+    return len(h.ctrl.diagnostics.health.windows.get("compute_ms", ()))
+
+
 def test_arm_takeoff_commands_and_phase(h: Harness) -> None:
-    assert h.spin_until(lambda: h.phases == ["disarmed"], 5.0)  # latched initial phase
-    assert h.spin_until(lambda: len(h.commands) > 5, 5.0)
+    assert h.spin_until(lambda: h.phases == ["starting"], 5.0)  # latched initial phase
+    assert h.spin_until(lambda: ticks(h) >= 20, 5.0)
+    assert not h.commands  # nothing is commanded before fresh odometry (finding R10)
+    assert h.spin_with_odometry(lambda: h.phases == ["starting", "disarmed"])
+    assert h.spin_with_odometry(lambda: len(h.commands) > 5)
     assert not joy_to_command(h.commands[-1]).armed
     refused = h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
     assert not refused.success and "arm first" in refused.message
@@ -106,8 +115,9 @@ def test_stale_odometry_failsafe_through_ros(h: Harness) -> None:
     assert cmd.thrust == pytest.approx(h.ctrl.core.hover_thrust, abs=0.05)
     report = h.ctrl.diagnostics.report()
     assert report.level == 1 and "failsafe" in report.message
-    # odometry back (the vehicle in the air): recovers into hover
-    assert h.spin_with_odometry(lambda: h.phases[-1] == "hover", z=0.5)
+    # odometry back (the vehicle in the air): the interrupted takeoff carries on (a dropout
+    # shorter than hold_s) or it hovers there
+    assert h.spin_with_odometry(lambda: h.phases[-1] in ("takeoff", "hover"), z=0.5)
 
 
 def test_a_takeoff_that_stays_on_the_floor_is_aborted_and_counted(h: Harness) -> None:
@@ -129,7 +139,7 @@ def test_bad_inputs_are_counted_not_fatal(h: Harness) -> None:
     h.path.publish(Path())  # empty: bad input
     assert h.spin_until(lambda: h.ctrl.diagnostics.health.counters["bad path"] == 1, 5.0)
     assert h.ctrl.diagnostics.health.counters["bad odometry"] == 1
-    assert h.ctrl.core.phase.value == "disarmed"
+    assert h.ctrl.core.phase.value == "starting"  # bad odometry is no odometry
 
 
 def test_timing_on_diagnostics(h: Harness) -> None:
@@ -150,3 +160,28 @@ def test_platform_preset_sets_mass_and_thrust(ros_context: Any) -> None:
     preset = load_platform("micro_hexa")
     assert cfg.vehicle.mass_kg == preset.mass_kg
     assert cfg.vehicle.max_thrust_n == pytest.approx(preset.max_thrust_n)
+
+
+def test_a_restart_in_the_air_hovers_there_and_reports_it(h: Harness) -> None:
+    assert h.spin_with_odometry(lambda: h.phases[-1:] == ["hover"], z=1.2)
+    assert h.phases == ["starting", "hover"]
+    assert h.spin_with_odometry(lambda: len(h.commands) > 5, z=1.2)
+    assert all(joy_to_command(c).armed for c in h.commands)  # never a disarm in the air
+    assert h.ctrl.diagnostics.health.counters["resumed in flight"] == 1
+    assert h.ctrl.diagnostics.report().values["reason"] == TickReason.FLYING.value
+
+
+def test_the_climb_waits_for_the_vehicle_to_report_armed(h: Harness) -> None:
+    arming = h.node.create_publisher(String, topics.VEHICLE_ARMING, qos.LATCHED)
+    arming.publish(String(data="disarmed"))  # a link that reports the vehicle's arming
+    assert h.spin_with_odometry(lambda: h.ctrl.core.takeoff_guard.vehicle_reports)
+    h.call(SetBool, topics.SRV_ARM, SetBool.Request(data=True))
+    h.call(Trigger, topics.SRV_TAKEOFF, Trigger.Request())
+    waiting = TickReason.WAITING_FOR_ARMED
+    assert h.spin_with_odometry(lambda: h.ctrl.core.last_reason is waiting, 5.0)
+    assert joy_to_command(h.commands[-1]).thrust == 0.0  # at idle: not confirmed yet
+    arming.publish(String(data="armed"))
+    assert h.spin_with_odometry(lambda: joy_to_command(h.commands[-1]).thrust > 0.3, 5.0)
+    arming.publish(String(data="not a state"))
+    assert h.spin_with_odometry(
+        lambda: h.ctrl.diagnostics.health.counters["bad vehicle arming"] == 1)

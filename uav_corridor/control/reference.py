@@ -9,6 +9,7 @@ along its centre line.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -17,6 +18,18 @@ from uav_corridor.common.corridor import CorridorGeometry
 
 Vec3 = tuple[float, float, float]
 ZERO: Vec3 = (0.0, 0.0, 0.0)
+
+
+class ReferenceKind(enum.Enum):
+    """What a reference was made for (reported with each tick)."""
+
+    HOLD = "hold"
+    TAKEOFF = "takeoff"
+    LAND = "land"
+    GOAL = "goal"
+    WAYPOINTS = "waypoints"
+    CORRIDOR = "corridor"
+    PATH = "path"
 
 
 class ReferenceError(ValueError):
@@ -85,7 +98,8 @@ class Segment:
 class Reference:
     """Segments flown one after the other with a fixed heading."""
 
-    def __init__(self, segments: Sequence[Segment], yaw_rad: float, kind: str) -> None:
+    def __init__(self, segments: Sequence[Segment], yaw_rad: float,
+                 kind: ReferenceKind) -> None:
         if not segments:
             raise ReferenceError("a reference needs at least one segment")
         if not math.isfinite(yaw_rad):
@@ -115,12 +129,12 @@ class Reference:
 
 def hold(point: Sequence[float], yaw_rad: float, t_s: float) -> Reference:
     p = _finite(point, "hold point")
-    return Reference([Segment(p, p, t_s, 1.0, 1.0)], yaw_rad, "hold")
+    return Reference([Segment(p, p, t_s, 1.0, 1.0)], yaw_rad, ReferenceKind.HOLD)
 
 
 def path(start: Sequence[float], waypoints: Sequence[Sequence[float]], yaw_rad: float,
-         t_s: float, max_speed_m_s: float, max_accel_m_s2: float, kind: str = "path"
-         ) -> Reference:
+         t_s: float, max_speed_m_s: float, max_accel_m_s2: float,
+         kind: ReferenceKind = ReferenceKind.PATH) -> Reference:
     """Legs start -> w0 -> w1 -> ..., each starting when the previous one ends."""
     if not waypoints:
         raise ReferenceError("a path needs at least one waypoint")
@@ -144,4 +158,4 @@ def corridor_centre_line(geometry: CorridorGeometry, position_m: Sequence[float]
     start = tuple(float(v) for v in geometry.to_world((x_start, 0.0, 0.0)))
     end = tuple(float(v) for v in geometry.to_world((x_end, 0.0, 0.0)))
     return Reference([Segment(start, end, t_s, speed_m_s, max_accel_m_s2)],
-                     geometry.yaw_rad, "corridor")
+                     geometry.yaw_rad, ReferenceKind.CORRIDOR)

@@ -1,9 +1,11 @@
 """mission_node: flies the corridor mission through the position controller's services.
 
-Watches `controller/phase` and `state/odometry`, calls `controller/arm`, `takeoff`,
-`follow_corridor` and `land` when the MissionSequencer says so (and, for repeated passes,
-publishes the way back on `controller/path`), and publishes the mission's own phase on
-`mission/phase` (latched), which the demo and the flight report use.
+Watches `controller/phase` (every change, in order: a restart's "starting" must not be
+missed) and `state/odometry`, calls `controller/arm`, `takeoff`, `follow_corridor` and
+`land` when the MissionSequencer says so (and, for repeated passes, publishes the way back
+on `controller/path`), and publishes the mission's own phase on `mission/phase` (latched),
+which the demo and the flight report use; "failed: <reason>" names a
+`mission.sequencer.MissionFailure`.
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ class MissionNode(Node):
         self._published = ""
         self._phase_pub = self.create_publisher(String, topics.MISSION_PHASE, qos.LATCHED)
         self._path_pub = self.create_publisher(Path, topics.PATH, qos.STATE)
-        self.create_subscription(String, topics.CONTROLLER_PHASE, self._on_phase, qos.LATCHED)
+        self.create_subscription(String, topics.CONTROLLER_PHASE, self._on_phase,
+                                 qos.LATCHED_EVENTS)
         self.create_subscription(Odometry, topics.ODOMETRY, self._on_odometry, qos.STATE)
         self._service_clients: dict[str, Client] = {
             "arm": self.create_client(SetBool, topics.SRV_ARM),
@@ -66,6 +69,7 @@ class MissionNode(Node):
 
     def _on_phase(self, msg: String) -> None:
         self._controller_phase = msg.data
+        self.core.observe_controller(msg.data)
 
     def _on_odometry(self, msg: Odometry) -> None:
         self._odometry_s = stamp_to_s(msg.header.stamp)
@@ -124,11 +128,14 @@ class MissionNode(Node):
             self.get_logger().info(f"mission phase: {text}")
 
     def _status(self, _now_s: float) -> tuple[Level, str, dict[str, str]]:
-        level = Level.ERROR if self.core.phase is MissionPhase.FAILED else Level.OK
-        return level, self._published, {"controller phase": self._controller_phase,
-                                        "failsafes": str(self.core.failsafes),
-                                        "takeoff aborts": str(self.core.takeoff_aborts),
-                                        "passes": str(self.core.passes + 1)}
+        core = self.core
+        level = Level.ERROR if core.phase is MissionPhase.FAILED else Level.OK
+        return level, self._published, {
+            "controller phase": self._controller_phase, "failsafes": str(core.failsafes),
+            "takeoff aborts": str(core.takeoff_aborts), "passes": str(core.passes + 1),
+            "controller restarts": str(core.controller_restarts),
+            "not flying stops": str(core.not_flying_stops), "rearms": str(core.rearms),
+            "failure": core.failure.name.lower() if core.failure else ""}
 
 
 CONFIG = MissionNodeConfig

@@ -1,17 +1,17 @@
 """position_controller: odometry + reference -> attitude/thrust command at 200 Hz.
 
 Subscribes `/state/odometry` (world -> base_link), `/vision/corridor_offset`,
-`/controller/goal`, `/controller/path`; publishes `/cmd/attitude_thrust` (Joy, layout in
-conversions.command.COMMAND_AXES, stamp = odometry stamp used) every tick and `/controller/phase`
-(latched) on change; serves `/controller/arm`, `/controller/takeoff`, `/controller/land`,
-`/controller/follow_corridor`. Tick rate, period jitter and compute time go to /diagnostics.
-The law, references and failsafes are in `uav_corridor.control.controller`.
+`/controller/goal`, `/controller/path`, `/vehicle/arming` (latched); publishes
+`/cmd/attitude_thrust` (Joy, layout in conversions.command.COMMAND_AXES, stamp = odometry
+stamp used) every tick but none while `starting`, and `/controller/phase` (latched) on
+change; serves `/controller/arm`, `/takeoff`, `/land`, `/follow_corridor`. Timing and
+events go to /diagnostics. The law, phases and failsafes: `uav_corridor.control`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -22,6 +22,8 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from uav_corridor.common.corridor import CorridorParams
+from uav_corridor.control.arming import VehicleArming
+from uav_corridor.control.config import vehicle_of_platform
 from uav_corridor.control.controller import (
     ControllerConfig,
     Phase,
@@ -29,9 +31,10 @@ from uav_corridor.control.controller import (
     Reply,
     State,
     StateError,
-    VehicleConfig,
+    TickResult,
 )
 from uav_corridor.control.reference import ReferenceError
+from uav_corridor.control.status import detail, status
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.conversions.command import command_to_joy
 from uav_corridor.ros.conversions.errors import MessageConversionError
@@ -43,7 +46,6 @@ from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
 from uav_corridor.util.config import param
-from uav_corridor.util.health import Level
 
 
 @dataclass(frozen=True)
@@ -59,14 +61,8 @@ class PositionControllerConfig(ControllerConfig):
 
 def resolve_vehicle(config: PositionControllerConfig) -> PositionControllerConfig:
     """Mass and max thrust from the platform preset when one is named."""
-    if not config.platform:
-        return config
-    from dataclasses import replace
-
-    from uav_corridor.common.platform import load_platform
-
-    platform = load_platform(config.platform)
-    return replace(config, vehicle=VehicleConfig(platform.mass_kg, platform.max_thrust_n))
+    return replace(config, vehicle=vehicle_of_platform(config.platform)) if config.platform \
+        else config
 
 
 class PositionControllerNode(Node):
@@ -74,7 +70,7 @@ class PositionControllerNode(Node):
         super().__init__("position_controller", **node_kwargs)
         self.config = resolve_vehicle(declare_config(self, PositionControllerConfig))
         self.core = PositionController(self.config, self.config.corridor.geometry())
-        self.diagnostics = DiagnosticsPublisher(self, status=self._status)
+        self.diagnostics = DiagnosticsPublisher(self, status=lambda now: status(self.core, now))
         self._cmd_pub = self.create_publisher(Joy, topics.COMMAND, qos.COMMAND)
         self._phase_pub = self.create_publisher(String, topics.CONTROLLER_PHASE, qos.LATCHED)
         self._setpoint_pub = self.create_publisher(PoseStamped, topics.CONTROLLER_SETPOINT,
@@ -84,15 +80,17 @@ class PositionControllerNode(Node):
                                  qos.STATE)
         self.create_subscription(PoseStamped, topics.GOAL, self._on_goal, qos.STATE)
         self.create_subscription(Path, topics.PATH, self._on_path, qos.STATE)
-        self.create_service(SetBool, topics.SRV_ARM, self._srv_arm)
-        self.create_service(Trigger, topics.SRV_TAKEOFF, self._trigger(self.core.takeoff))
-        self.create_service(Trigger, topics.SRV_LAND, self._trigger(self.core.land))
-        self.create_service(Trigger, topics.SRV_FOLLOW_CORRIDOR,
-                            self._trigger(self.core.follow_corridor))
+        self.create_subscription(String, topics.VEHICLE_ARMING, self._on_arming, qos.LATCHED)
+        core = self.core
+        for srv, name, action in (
+                (SetBool, topics.SRV_ARM, lambda r, t: core.arm(bool(r.data), t)),
+                (Trigger, topics.SRV_TAKEOFF, lambda _r, t: core.takeoff(t)),
+                (Trigger, topics.SRV_LAND, lambda _r, t: core.land(t)),
+                (Trigger, topics.SRV_FOLLOW_CORRIDOR, lambda _r, t: core.follow_corridor(t))):
+            self.create_service(srv, name, self._serve(action))
         self._period_s = 1.0 / self.config.rate_hz
         self._last_tick_s: float | None = None
         self._published_phase: Phase | None = None
-        self.last_reason = ""
         self._timer = self.create_timer(self._period_s, self.tick)
         self._publish_phase()
         self.get_logger().info(
@@ -121,34 +119,32 @@ class PositionControllerNode(Node):
             self._bad_input("corridor_offset", exc)
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        try:
-            point, yaw = pose_to_goal(msg)
-            self._log_reply(self.core.goto(point, yaw, self.now_s()))
-        except (MessageConversionError, ReferenceError) as exc:
-            self._bad_input("goal", exc)
+        self._request("goal", lambda: self.core.goto(*pose_to_goal(msg), self.now_s()))
 
     def _on_path(self, msg: Path) -> None:
+        self._request("path", lambda: self.core.follow_path(path_to_waypoints(msg),
+                                                            self.now_s()))
+
+    def _request(self, what: str, action: Any) -> None:
         try:
-            self._log_reply(self.core.follow_path(path_to_waypoints(msg), self.now_s()))
+            self._log_reply(action())
         except (MessageConversionError, ReferenceError) as exc:
-            self._bad_input("path", exc)
+            self._bad_input(what, exc)
+
+    def _on_arming(self, msg: String) -> None:
+        try:
+            self.core.update_vehicle_arming(VehicleArming.parse(msg.data), self.now_s())
+        except ValueError as exc:
+            self._bad_input("vehicle arming", exc)
 
     def _bad_input(self, what: str, exc: Exception) -> None:
         self.diagnostics.health.count(f"bad {what}")
         self.get_logger().warn(f"ignored {what}: {exc}", throttle_duration_sec=5.0)
 
     # --- services ----------------------------------------------------------------------------
-    def _srv_arm(self, request: SetBool.Request, response: SetBool.Response
-                 ) -> SetBool.Response:
-        reply = self.core.arm(bool(request.data), self.now_s())
-        response.success, response.message = reply.ok, reply.message
-        self._log_reply(reply)
-        return response
-
-    def _trigger(self, action: Any) -> Any:
-        def handle(request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-            del request
-            reply = action(self.now_s())
+    def _serve(self, action: Any) -> Any:
+        def handle(request: Any, response: Any) -> Any:
+            reply = action(request, self.now_s())
             response.success, response.message = reply.ok, reply.message
             self._log_reply(reply)
             return response
@@ -167,7 +163,8 @@ class PositionControllerNode(Node):
         t0 = time.perf_counter()
         result = self.core.tick(now)
         compute_ms = (time.perf_counter() - t0) * 1e3
-        self._cmd_pub.publish(command_to_joy(result.command, self.config.frame_id))
+        if result.command is not None:  # none while starting: radio_bridge's failsafe acts
+            self._cmd_pub.publish(command_to_joy(result.command, self.config.frame_id))
         if result.setpoint is not None:
             self._setpoint_pub.publish(setpoint_to_pose(result.setpoint, now, "world"))
         health = self.diagnostics.health
@@ -177,29 +174,24 @@ class PositionControllerNode(Node):
             health.sample("period_jitter_ms", abs(now - self._last_tick_s - self._period_s)
                           * 1e3)
         self._last_tick_s = now
+        self._report(result)
+        self._publish_phase()
+
+    def _report(self, result: TickResult) -> None:
+        """Count and log what the operator must know about (the core counts the events)."""
+        health, log = self.diagnostics.health, self.get_logger()
         if result.phase is Phase.FAILSAFE:
             health.count("failsafe ticks")
-            self.get_logger().warn(result.reason, throttle_duration_sec=2.0)
-        elif result.reason.startswith("takeoff aborted"):
-            health.count("takeoff aborts")
-            self.get_logger().error(result.reason)
-        self.last_reason = result.reason
-        self._publish_phase()
+            log.warn(result.text, throttle_duration_sec=2.0)
+        for name, count in self.core.counts().items():
+            if count > health.counters[name]:
+                health.count(name, count - health.counters[name])
+                log.error(f"{result.text}{detail(self.core)}")
 
     def _publish_phase(self) -> None:
         if self.core.phase is not self._published_phase:
             self._published_phase = self.core.phase
             self._phase_pub.publish(String(data=self.core.phase.value))
-
-    def _status(self, now_s: float) -> tuple[Level, str, dict[str, str]]:
-        extra = {"phase": self.core.phase.value, "reason": self.last_reason,
-                 "law": self.config.law}
-        if self.core.phase is Phase.FAILSAFE:
-            return Level.WARN, f"failsafe: {self.last_reason}", extra
-        if self.core.phase.airborne and not self.core.odometry_fresh(now_s):
-            return Level.WARN, "odometry stale", extra
-        return Level.OK, self.core.phase.value, extra
-
 
 CONFIG = PositionControllerConfig
 NODE = PositionControllerNode

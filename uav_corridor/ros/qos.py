@@ -44,6 +44,14 @@ LATCHED: QoSProfile = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: Subscribers of a latched topic that must see every change, not just the latest (the
+#: controller's and the mission's phases: "starting" then "hover" are published back to
+#: back after a restart): the late-joiner gets the publisher's last message, and the
+#: subscriber's queue of 10 keeps changes the executor has not taken yet.
+LATCHED_EVENTS: QoSProfile = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: /clock publisher: reliable depth 1 (matches rclpy's best-effort time-source subscription
 #: and reliable subscribers alike).
 CLOCK: QoSProfile = COMMAND

@@ -49,6 +49,9 @@ SRV_TAKEOFF = "controller/takeoff"  # std_srvs/Trigger
 SRV_LAND = "controller/land"  # std_srvs/Trigger
 SRV_FOLLOW_CORRIDOR = "controller/follow_corridor"  # std_srvs/Trigger
 
+# radio_bridge
+VEHICLE_ARMING = "vehicle/arming"  # std_msgs/String, latched: control.arming.VehicleArming
+
 # mission_node
 MISSION_PHASE = "mission/phase"  # std_msgs/String, latched: "<phase>" or "failed: <reason>"
 

@@ -238,7 +238,8 @@ def test_position_controller_callbacks(ros_context: Any, executor: Any,
               "position_controller path")
     assert node.core.state is None  # nothing bad was taken as the state
 
-    odom.publish(odometry_msg(t_s=12.5, position=(0.5, -0.25, 0.75)))
+    # fresh (stamped now): no command goes out before fresh odometry (finding R10)
+    odom.publish(odometry_msg(t_s=node.now_s(), position=(0.5, -0.25, 0.75)))
     assert spin_until(lambda: node.core.state is not None, 10.0)
     assert node.core.state.position_m == (0.5, -0.25, 0.75)
     before = len(commands)
