@@ -40,3 +40,13 @@ def estimator(camera: CameraModel) -> CorridorEstimator:
 def render():
     """`render(y_m=..., yaw_rad=..., noise=...)`: a cached synthetic frame (project camera)."""
     return rendered
+
+
+@cache
+def cluttered(n: int, seed: int) -> tuple:
+    """`n` cluttered validation cases of `seed` with their frames (project camera), rendered
+    once per test session."""
+    from uav_corridor.vision.validation import cluttered_cases, render_case
+
+    cases = cluttered_cases(n, seed)
+    return tuple((case, render_case(project_camera(), case)) for case in cases)

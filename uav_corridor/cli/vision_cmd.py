@@ -4,6 +4,8 @@
                           [--json] [--overlay DIR] [--set ransac.iterations=300 ...]
     uav-corridor estimate --bag FILE.mcap [--topic /camera/image_raw] [--camera ...] --json
     uav-corridor validate [--out DIR] [--cases N] [--seed S]      synthetic sweeps
+    uav-corridor validate --clutter 200,100 [--sizes 320x240,640x480] [--seeds 1,2]
+                          [--cache DIR] [--out DIR]        cluttered corridors (issue 14)
     uav-corridor validate --yud ../shared/data/yud-train           York Urban rotation scores
 
 `estimate` prints one line per image (one JSON object with --json) and goes on after an image
@@ -261,6 +263,16 @@ def add_validate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--per-point", type=int, default=3,
                         help="frames per point of each one-parameter sweep (default 3)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the random cases")
+    parser.add_argument("--clutter", metavar="N[,N]",
+                        help="instead: cluttered corridors, N frames per set at each size "
+                             "(one count per size, e.g. 200,100)")
+    parser.add_argument("--sizes", default="320x240,640x480",
+                        help="image sizes of --clutter (default 320x240,640x480)")
+    parser.add_argument("--seeds", default="1,2",
+                        help="seeds of the --clutter sets: the tuning set, then held-out "
+                             "sets (default 1,2)")
+    parser.add_argument("--cache", type=Path, metavar="DIR",
+                        help="keep --clutter renderings here (PNG) and reuse them")
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help="estimator parameter, e.g. ransac.iterations=300 (repeatable)")
 
@@ -291,12 +303,56 @@ def run_validate(args: argparse.Namespace) -> int:
         camera = CameraModel.load(args.camera or config_file("camera.yaml"))
     except CameraInfoError as exc:
         raise UsageError(str(exc)) from None
+    if args.clutter is not None:
+        return _validate_clutter(args, params, camera)
     results = report.run_all(camera, params, args.cases, args.per_point, args.seed,
                              progress=sys.stderr)
     print(report.envelope_table(results))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         path = report.write(results, args.out, camera)
+        print(f"wrote {path} and plots in {args.out}")
+    return 0
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"{name} must be comma-separated integers, got {text!r}") from None
+    return values
+
+
+def _validate_clutter(args: argparse.Namespace, params: EstimatorParams,
+                      camera: CameraModel) -> int:
+    from uav_corridor.vision import report
+
+    counts = _int_list(args.clutter, "--clutter")
+    seeds = _int_list(args.seeds, "--seeds")
+    try:
+        sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
+    except ValueError:
+        raise UsageError(f"--sizes must look like 320x240,640x480, got {args.sizes!r}") \
+            from None
+    if len(counts) == 1:
+        counts *= len(sizes)
+    if len(counts) != len(sizes) or min(counts) < 1 or any(len(s) != 2 for s in sizes):
+        raise UsageError("--clutter needs one count >= 1 per size (or one for all)")
+    labels = [(f"tuning (seed {seeds[0]})" if i == 0 else f"held out (seed {s})", s)
+              for i, s in enumerate(seeds)]
+    runs = []
+    for size, count in zip(sizes, counts, strict=True):
+        runs += report.run_cluttered(camera, params, count, labels, [size], args.cache,
+                                     progress=sys.stderr)
+    print(report.clutter_table(runs))
+    print()
+    print(report.confidence_table(runs))
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        command = " ".join(["uav-corridor validate --clutter", args.clutter, "--sizes",
+                            args.sizes, "--seeds", args.seeds,
+                            *(f"--set {a}" for a in args.set or [])])
+        path = report.write_clutter(runs, args.out, command)
         print(f"wrote {path} and plots in {args.out}")
     return 0
 

@@ -105,7 +105,7 @@ def choose(cand: Candidates, p: CrossSectionParams, aspect: float | None = None,
                         -np.inf)
     # per quadrant the best few candidates that are not clearly clutter, then every choice
     # of one of them (or none) per quadrant
-    m = p.max_candidates
+    m = min(p.max_candidates, cand.k)
     order = np.argsort(-evidence, axis=1, kind="stable")[:, :m]
     best = np.take_along_axis(evidence, order, axis=1)
     slots = np.full((_NQ, m + 1), -2, np.intp)               # -2: no such slot, -1: none

@@ -13,12 +13,14 @@ import numpy as np
 
 from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.estimator import CorridorEstimator
-from uav_corridor.vision.types import EstimatorParams
+from uav_corridor.vision.types import EstimatorParams, FailureReason
 from uav_corridor.vision.validation import (
+    WRONG_OFFSET,
     CaseResult,
     Summary,
     YudImageScore,
     YudSummary,
+    cluttered_cases,
     random_cases,
     run_case,
     summarise,
@@ -164,3 +166,161 @@ def yud_markdown(scores: Sequence[YudImageScore], s: YudSummary) -> str:
     lines += [f"| {x.image} | {', '.join(f'{e:.2f}' for e in x.errors_deg)} | {x.ok} | "
               f"{x.reason.value if x.reason else '-'} | {x.ms:.1f} |" for x in scores]
     return "\n".join(lines) + "\n"
+
+
+# --- cluttered corridors (issue 14) -----------------------------------------------------------
+
+_REASONS = (FailureReason.NO_PRINCIPAL_LINE, FailureReason.INCONSISTENT_CROSS_SECTION,
+            FailureReason.AMBIGUOUS_CROSS_SECTION, FailureReason.NO_FINITE_VP,
+            FailureReason.NO_MANHATTAN_FRAME, FailureReason.TOO_FEW_SEGMENTS)
+#: confidence bins of the confidence-against-error table
+CONFIDENCE_BINS = (0.0, 0.6, 0.8, 0.9, 0.95, 0.99, 1.0)
+
+
+@dataclass(frozen=True)
+class ClutterRun:
+    label: str                    # e.g. "tuning (seed 1)", "held out (seed 2)"
+    size: tuple[int, int]
+    results: list[CaseResult]
+
+
+def run_cluttered(camera: CameraModel, params: EstimatorParams | None, cases: int,
+                  seeds: Sequence[tuple[str, int]], sizes: Sequence[tuple[int, int]],
+                  cache: Path | None = None, progress: TextIO | None = None
+                  ) -> list[ClutterRun]:
+    """Every (label, seed) set of `cases` cluttered frames at every size (the camera scaled
+    to it); renderings go through `cache` when given."""
+    runs = []
+    for size in sizes:
+        estimator = CorridorEstimator(camera.scaled(*size), params)
+        for label, seed in seeds:
+            if progress is not None:
+                print(f"validate: cluttered {label}, {size[0]}x{size[1]} ({cases} frames)",
+                      file=progress, flush=True)
+            runs.append(ClutterRun(label, size, [run_case(estimator, case, cache=cache)
+                                                 for case in cluttered_cases(cases, seed)]))
+    return runs
+
+
+_CLUTTER_HEAD = ("| set | size | frames | ok | y_r err. median | p90 | wrong | z_r err. median "
+                 "| p90 | wrong | wrong (y_r or z_r) | ms median |\n|" + " --- |" * 12)
+
+
+def clutter_table(runs: Sequence[ClutterRun]) -> str:
+    """Median and p90 of |y_r| and |z_r| errors over the frames reported ok; wrong = ok
+    with an error above WRONG_OFFSET, over all frames."""
+    lines = [_CLUTTER_HEAD]
+    for run in runs:
+        s = summarise(run.results)
+        lines.append(
+            f"| {run.label} | {run.size[0]}x{run.size[1]} | {s.n} | {100 * s.ok_rate:.1f}% | "
+            f"{s.median_abs_y:.4f} | {s.p90_abs_y:.4f} | {100 * s.wrong_y_rate:.1f}% | "
+            f"{s.median_abs_z:.4f} | {s.p90_abs_z:.4f} | {100 * s.wrong_z_rate:.1f}% | "
+            f"{100 * s.wrong_rate:.1f}% | {s.median_ms:.2f} |")
+    return "\n".join(lines)
+
+
+def confidence_table(runs: Sequence[ClutterRun]) -> str:
+    """Per confidence bin (all sets together): frames estimated (ok or not: the confidence
+    of the chosen cross-section), the share with an error above WRONG_OFFSET and the median
+    of max(|y_r err.|, |z_r err.|)."""
+    pooled = [r for run in runs for r in run.results if math.isfinite(r.confidence)]
+    lines = ["| confidence | frames | ok | error > %.1f | max abs error median |" % WRONG_OFFSET,
+             "| --- | --- | --- | --- | --- |"]
+    for lo, hi in zip(CONFIDENCE_BINS, CONFIDENCE_BINS[1:], strict=False):
+        group = [r for r in pooled if lo <= r.confidence < hi or (hi == 1.0 and
+                                                                 r.confidence == 1.0)]
+        if not group:
+            continue
+        err = np.array([max(abs(r.y_error), abs(r.z_error)) for r in group])
+        finite = err[np.isfinite(err)]
+        lines.append(f"| {lo:.2f} - {hi:.2f} | {len(group)} | "
+                     f"{100 * np.mean([r.ok for r in group]):.0f}% | "
+                     f"{100 * np.mean(finite > WRONG_OFFSET) if len(finite) else 0:.1f}% | "
+                     f"{np.median(finite) if len(finite) else math.nan:.4f} |")
+    return "\n".join(lines)
+
+
+def clutter_failures(runs: Sequence[ClutterRun], limit: int = 15) -> str:
+    """The wrong answers (ok, error above WRONG_OFFSET) with their cases."""
+    bad = [(run, r) for run in runs for r in run.results if r.wrong]
+    if not bad:
+        return "none"
+    lines = ["| set | size | clutter seed | y_r | z_r | confidence | y_r err. | z_r err. |",
+             "|" + " --- |" * 8]
+    for run, r in bad[:limit]:
+        lines.append(f"| {run.label} | {run.size[0]}x{run.size[1]} | {r.case.clutter_seed} | "
+                     f"{r.case.y_r:+.2f} | {r.case.z_r:+.2f} | {r.confidence:.2f} | "
+                     f"{r.y_error:+.3f} | {r.z_error:+.3f} |")
+    return "\n".join(lines)
+
+
+def reasons_table(runs: Sequence[ClutterRun]) -> str:
+    """Why frames were not ok, per set."""
+    lines = ["| set | size | " + " | ".join(r.value for r in _REASONS) + " |",
+             "|" + " --- |" * (2 + len(_REASONS))]
+    for run in runs:
+        counts = [sum(r.reason is reason for r in run.results) for reason in _REASONS]
+        lines.append(f"| {run.label} | {run.size[0]}x{run.size[1]} | " +
+                     " | ".join(str(c) for c in counts) + " |")
+    return "\n".join(lines)
+
+
+def write_clutter(runs: Sequence[ClutterRun], out: Path, command: str) -> Path:
+    """clutter.md and clutter_confidence.png, clutter_errors.png in `out`."""
+    plot_clutter(runs, out / "clutter_confidence.png", out / "clutter_errors.png")
+    parts = ["# Corridor vision: cluttered corridors (issue 14)\n",
+             f"Made by `{command}`. Each frame a corridor of its own: half-width "
+             "0.9-1.6 m, half-height 1.1-1.5 m, doors (some open, some with the leaf in the "
+             "corridor), baseboards, cornices, handrails, wainscots, posters, cable trays, "
+             "tiled / checkered / plain floors with border stripes, light strips or lamps, "
+             "shadows; offsets to +-0.8, yaw +-15 deg, pitch and roll +-10 deg; blur "
+             "0.3-1.4 px, noise 1-10 grey levels, JPEG 40-95. Errors over the frames "
+             f"reported ok; *wrong* = ok with an error above {WRONG_OFFSET}, over all "
+             "frames.\n", clutter_table(runs), "",
+             "## Confidence against error (all sets)\n", confidence_table(runs), "",
+             "![confidence](clutter_confidence.png)\n", "![errors](clutter_errors.png)\n",
+             "## Why frames were not ok\n", reasons_table(runs), "",
+             "## Wrong answers\n", clutter_failures(runs), ""]
+    path = out / "clutter.md"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def plot_clutter(runs: Sequence[ClutterRun], confidence_png: Path, errors_png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for run in runs:
+        pts = [(r.confidence, max(abs(r.y_error), abs(r.z_error))) for r in run.results
+               if math.isfinite(r.confidence) and math.isfinite(r.y_error)]
+        if pts:
+            c, e = np.array(pts).T
+            ax.scatter(c, e, s=10, alpha=0.6, label=f"{run.label} {run.size[0]}x{run.size[1]}")
+    ax.axhline(WRONG_OFFSET, color="r", lw=1, ls="--", label=f"wrong (> {WRONG_OFFSET})")
+    ax.set_yscale("log")
+    ax.set_xlabel("confidence of the chosen cross-section")
+    ax.set_ylabel("max(|y_r err.|, |z_r err.|)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(confidence_png, dpi=90)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, name in zip(axes, ("y_error", "z_error"), strict=True):
+        for run in runs:
+            err = np.sort([abs(getattr(r, name)) for r in run.results if r.ok])
+            if len(err):
+                ax.plot(err, np.arange(1, len(err) + 1) / len(run.results),
+                        label=f"{run.label} {run.size[0]}x{run.size[1]}")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"|{name[0]}_r error| (frames reported ok)")
+        ax.set_ylabel("fraction of all frames")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(errors_png, dpi=90)
+    plt.close(fig)

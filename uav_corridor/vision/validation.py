@@ -16,6 +16,7 @@ import itertools
 import json
 import math
 import time
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,7 +31,9 @@ from uav_corridor.vision.synthetic import (
     NOISE_LEVELS,
     CorridorScene,
     Noise,
+    SyntheticFrame,
     render_corridor,
+    rotation_from_attitude,
 )
 from uav_corridor.vision.types import EstimatorParams, FailureReason
 
@@ -206,12 +209,43 @@ def render_case(camera: CameraModel, case: Case, scene: CorridorScene | None = N
                            scene=scene, noise=noise, seed=case.seed)
 
 
+def cached_frame(camera: CameraModel, case: Case, cache: Path | None = None
+                 ) -> SyntheticFrame:
+    """`render_case` through an optional directory of PNG renderings (`cache`/<size>/<case
+    key>.png: read when there, else rendered and written); the truth is exact either way
+    (it depends on the case only)."""
+    if cache is None:
+        return render_case(camera, case)
+    path = Path(cache) / f"{camera.width}x{camera.height}_f{camera.fx:.1f}" / \
+        f"{_case_key(case)}.png"
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.exists() else None
+    if image is None or image.shape[:2] != (camera.height, camera.width):
+        frame = render_case(camera, case)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), frame.image)
+        return frame
+    scene = cluttered_scene(case.clutter_seed)[0] if case.clutter_seed >= 0 else \
+        CorridorScene()
+    rotation = rotation_from_attitude(case.roll_rad, case.pitch_rad, case.yaw_rad)
+    ahead = rotation[:, 0]
+    vp = (float(camera.fx * ahead[0] / ahead[2] + camera.cx),
+          float(camera.fy * ahead[1] / ahead[2] + camera.cy)) if ahead[2] > 1e-9 else None
+    return SyntheticFrame(image, camera, rotation, vp, case.y_r, case.z_r,
+                          case.y_r * scene.width_m / 2, case.z_r * scene.height_m / 2, scene)
+
+
+def _case_key(case: Case) -> str:
+    """A file name that changes with every field of the case."""
+    digest = zlib.crc32(repr(case).encode())
+    return f"c{case.clutter_seed}_s{case.seed}_{digest:08x}"
+
+
 def run_case(estimator: CorridorEstimator, case: Case,
-             scene: CorridorScene | None = None, image: np.ndarray | None = None
-             ) -> CaseResult:
-    """Render (or take the given rendering of) a case, estimate and compare."""
-    frame = render_case(estimator.camera, case, scene)
-    return score_case(estimator, case, frame, frame.image if image is None else image)
+             scene: CorridorScene | None = None, cache: Path | None = None) -> CaseResult:
+    """Render (or read from `cache`) a case, estimate and compare."""
+    frame = render_case(estimator.camera, case, scene) if scene is not None else \
+        cached_frame(estimator.camera, case, cache)
+    return score_case(estimator, case, frame, frame.image)
 
 
 def score_case(estimator: CorridorEstimator, case: Case, frame, image: np.ndarray
@@ -227,9 +261,8 @@ def score_case(estimator: CorridorEstimator, case: Case, frame, image: np.ndarra
         vp = math.dist(result.vanishing_point, frame.vanishing_point)
     y_err = result.lateral - frame.lateral if result.lateral is not None else math.nan
     z_err = result.vertical - frame.vertical if result.vertical is not None else math.nan
-    confidence = getattr(result, "confidence", None)
     return CaseResult(case, result.ok, result.reason, rot, vp, y_err, z_err, ms,
-                      math.nan if confidence is None else float(confidence))
+                      math.nan if result.confidence is None else float(result.confidence))
 
 
 def run_cases(camera: CameraModel, cases: Iterable[Case], params: EstimatorParams | None = None,
