@@ -3,6 +3,7 @@ PNG plots, and the York Urban scores as text and markdown."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -225,9 +226,9 @@ def confidence_table(runs: Sequence[ClutterRun]) -> str:
     of the chosen cross-section), the share with an error above WRONG_OFFSET and the median
     of max(|y_r err.|, |z_r err.|)."""
     pooled = [r for run in runs for r in run.results if math.isfinite(r.confidence)]
-    lines = ["| confidence | frames | ok | error > %.1f | max abs error median |" % WRONG_OFFSET,
+    lines = [f"| confidence | frames | ok | error > {WRONG_OFFSET:.1f} | max abs error median |",
              "| --- | --- | --- | --- | --- |"]
-    for lo, hi in zip(CONFIDENCE_BINS, CONFIDENCE_BINS[1:], strict=False):
+    for lo, hi in itertools.pairwise(CONFIDENCE_BINS):
         group = [r for r in pooled if lo <= r.confidence < hi or (hi == 1.0 and
                                                                  r.confidence == 1.0)]
         if not group:
