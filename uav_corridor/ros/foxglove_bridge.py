@@ -34,6 +34,7 @@ from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.sigint import run_node_owning_sigint
 from uav_corridor.ros.static_frames import DEFAULT_CAMERA_MOUNT
+from uav_corridor.ros.wakeup import Wakeup
 from uav_corridor.sim.config import CameraConfig
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
@@ -77,7 +78,7 @@ class FoxgloveBridge(Node):
         self._layout_topics = (served.layout_topics(json.loads(Path(c.layout).read_text()))
                                if c.layout else set())
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
-        self._wake = self.create_guard_condition(self._reconcile)
+        self._wake = Wakeup(self, self._reconcile)  # no guard condition: EventsExecutor
         self.listener = served.Listener(self._wake.trigger)
         self._fox_context = foxglove.Context()
         self.server = foxglove.start_server(

@@ -8,8 +8,8 @@
   `mission.metrics` scores the vision against), for the y_r/z_r plots.
 
 Both are derived in the bridge only while a client subscribes. Foxglove calls the listener
-from its own threads: it only records the change and wakes the executor (a guard
-condition), the node does the rest on its own thread.
+from its own threads: it only records the change and wakes the executor (`ros.wakeup`),
+the node does the rest on the executor's thread.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def truth_json(odometry: Odometry, corridor: CorridorGeometry,
 class Listener:
     """foxglove.ServerListener: counts subscriptions per client and wakes the node."""
 
-    def __init__(self, wake: Callable[[], None]) -> None:
+    def __init__(self, wake: Callable[[], object]) -> None:
         self._wake = wake
         self._lock = threading.Lock()
         self._subscriptions: dict[int, set[int]] = {}  # client id -> channel ids
