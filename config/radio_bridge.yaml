@@ -32,6 +32,13 @@ radio_bridge:
     mavlink_max_rate_hz: 250.0
     # setpoint rate while in failsafe [Hz] (range 1.0 .. inf)
     mavlink_failsafe_rate_hz: 50.0
+    arming:
+      # re-send ARM_DISARM this long after a send that no COMMAND_ACK accepted, while the vehicle's HEARTBEAT disagrees [s] (range 0.02 .. 10.0)
+      retry_s: 0.25
+      # after an accepted COMMAND_ACK, wait this long for the HEARTBEAT to agree before sending again (HEARTBEATs come at about 1 Hz) [s] (range 0.1 .. 30.0)
+      confirm_s: 1.5
+      # give up this long after the wanted arm state changed: reported as 'refused' on vehicle/arming and /diagnostics [s] (range 0.5 .. 120.0)
+      timeout_s: 5.0
     sticks:
       # channel of the throttle (collective thrust) (range 0 .. 15)
       throttle_channel: 0

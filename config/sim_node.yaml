@@ -147,6 +147,8 @@ sim_node:
       failsafe_disarm_after_s: 10.0
       # arming is accepted only at or below this thrust setpoint (1 = no check) (range 0.0 .. 1.0)
       arm_max_thrust: 0.1
+      # MAVLink: the first this many ARM_DISARM arm requests are refused (COMMAND_ACK TEMPORARILY_REJECTED, as failing pre-arm checks do): a test of the ground station's arming retries (range 0 .. 1000)
+      refuse_arm_requests: 0
       # in the air, the arm request must stay off this long before disarming (a switch debounce) [s] (range 0.0 .. 2.0)
       disarm_debounce_s: 0.1
       # rotor speed while armed at zero thrust, fraction of the maximum rotor speed (range 0.0 .. 0.5)

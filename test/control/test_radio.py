@@ -1,4 +1,5 @@
-"""The radio policy: failsafe from start-up and on silence, clamps, slew limits, DSM frames."""
+"""The radio policy: nothing before the first command, failsafe on silence, clamps, slew
+limits, DSM frames."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import math
 import pytest
 
 from uav_corridor.common.command import AttitudeThrustCommand, NonFiniteCommandError
-from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits
+from uav_corridor.control.radio import DsmEncoder, OutputReason, RadioCore, RadioLimits
 from uav_corridor.protocols import dsm
 from uav_corridor.protocols.rc import StickMapping
 
@@ -18,21 +19,22 @@ def core(**limits) -> RadioCore:
     return RadioCore(STICKS, RadioLimits(**limits), channel_count=7)
 
 
-def test_failsafe_from_start_and_after_silence() -> None:
+def test_nothing_before_the_first_command_then_failsafe_after_silence() -> None:
     c = core(failsafe_descent_ratio=0.8, failsafe_disarm_after_s=5.0)
-    out = c.output(0.0)
-    assert out.failsafe and out.reason == "no command yet"
-    assert out.channels_us[STICKS.arm_channel] == STICKS.low_us
-    assert out.command.thrust == 0.0
+    assert c.output(0.0) is None  # R10: a restarted bridge must not disarm the vehicle
+    assert c.output(30.0) is None  # the vehicle's receiver failsafe covers the silence
     c.accept(AttitudeThrustCommand(1.0, 0.1, 0.0, 0.0, 0.5, True), 1.0)
     assert not c.output(1.05).failsafe
     late = c.output(1.2)  # the ground station went silent in flight: level, slow descent
-    assert late.failsafe and "silent" in late.reason
+    assert late.failsafe and late.reason is OutputReason.DESCENT
+    assert late.silent_s == pytest.approx(0.2) and "for 0.20 s" in late.text
     assert late.command.armed and late.command.roll_rad == pytest.approx(0.0, abs=1e-3)
     assert late.command.thrust == pytest.approx(0.4, abs=1e-3)
     assert late.channels_us[5] == late.channels_us[6] == STICKS.centre_us  # aux channels
     landed = c.output(6.5)  # silent for longer than failsafe_disarm_after_s: disarmed
     assert landed.failsafe and not landed.command.armed and landed.command.thrust == 0.0
+    assert landed.reason is OutputReason.DISARMED
+    assert landed.channels_us[STICKS.arm_channel] == STICKS.low_us
     c.accept(AttitudeThrustCommand(7.0, 0.0, 0.0, 0.0, 0.0, False), 7.0)
     assert not c.output(7.01).command.armed
     assert not c.output(8.0).command.armed  # silent after a disarmed command: disarmed
@@ -49,7 +51,9 @@ def test_non_finite_command_keeps_the_previous_one() -> None:
 
 def test_slew_limit_and_clamp() -> None:
     c = core(stick_slew_us_per_s=1000.0, throttle_slew_us_per_s=2000.0)
-    c.output(0.0)
+    c.accept(AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.0, True), 0.0)
+    first = c.output(0.0)  # the first frame is the command itself (nothing to slew from)
+    assert first.channels_us[STICKS.throttle_channel] == STICKS.low_us
     c.accept(AttitudeThrustCommand(0.0, 5.0, 0.0, 0.0, 1.0, True), 0.0)
     out = c.output(0.1)
     assert out.channels_us[STICKS.aileron_channel] == pytest.approx(STICKS.centre_us + 100)

@@ -21,11 +21,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, Joy
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
+from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.ros import qos, topics
+from uav_corridor.ros.conversions.command import command_to_joy
 
 WATCHED = ((PoseStamped, topics.mocap_pose("uav"), qos.MOCAP),
            (Image, topics.CAMERA_IMAGE, qos.SENSOR_DATA),
@@ -100,6 +102,8 @@ def main(out: Path, seconds: float, fly: bool = False) -> int:
     diagnostics: dict[str, dict] = {}
 
     flight = Flight(node) if fly else None
+    # without a controller, a disarmed command: a radio bridge sends nothing until it has one
+    commands = None if fly else node.create_publisher(Joy, topics.COMMAND, qos.COMMAND)
 
     def count(topic: str) -> Any:
         def callback(msg: object) -> None:
@@ -132,6 +136,8 @@ def main(out: Path, seconds: float, fly: bool = False) -> int:
     try:
         while rclpy.ok() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
+            if commands is not None:
+                commands.publish(command_to_joy(AttitudeThrustCommand.disarmed()))
             if flight is not None:
                 flight.advance(counts[topics.ODOMETRY])
             if time.monotonic() >= next_dump:

@@ -221,3 +221,24 @@ def test_serial_stream_packets_may_span_reads() -> None:
     for i in range(0, len(data), 7):
         got += [m.get_type() for m in gs.receive(data[i:i + 7], 0.0, datagram=False)]
     assert got == ["HEARTBEAT"] * 3 and gs.vehicle.heartbeats == 3
+
+
+def test_command_acks_of_the_vehicle_are_queued() -> None:
+    """COMMAND_ACKs feed the arming handshake (finding R4): the vehicle's, to us, even
+    before its first HEARTBEAT; acks of other commands and for other stations are dropped."""
+    gs = ml.GroundStation(None, target_system=7)
+    vehicle = mavlink.MAVLink(None, 7, 1)
+    other = mavlink.MAVLink(None, 9, 1)
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+    def ack(src: mavlink.MAVLink, result: int, command: int = arm, target: int = 255) -> bytes:
+        return bytes(src.command_ack_encode(command, result, 0, 0, target, 190).pack(src))
+
+    gs.receive(ack(vehicle, mavlink.MAV_RESULT_TEMPORARILY_REJECTED), 1.0)
+    gs.receive(ack(other, mavlink.MAV_RESULT_ACCEPTED), 1.1)  # not our vehicle
+    gs.receive(ack(vehicle, mavlink.MAV_RESULT_ACCEPTED, target=42), 1.2)  # not for us
+    gs.receive(ack(vehicle, mavlink.MAV_RESULT_ACCEPTED, command=176), 1.3)  # DO_SET_MODE
+    gs.receive(ack(vehicle, mavlink.MAV_RESULT_ACCEPTED), 1.4)
+    assert gs.take_acks(arm) == [(mavlink.MAV_RESULT_TEMPORARILY_REJECTED, 1.0),
+                                 (mavlink.MAV_RESULT_ACCEPTED, 1.4)]
+    assert gs.take_acks(arm) == []

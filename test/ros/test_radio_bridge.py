@@ -1,5 +1,6 @@
-"""radio_bridge in-process: DSM2 frames and MAVLink messages on the wire, failsafe frames,
-and the MAVLink input path on real ArduCopter telemetry."""
+"""radio_bridge in-process: DSM2 frames and MAVLink messages on the wire, nothing before the
+first command, failsafe frames, the MAVLink arming handshake against the sim's vehicle, and
+the MAVLink input path on real ArduCopter telemetry."""
 
 from __future__ import annotations
 
@@ -90,14 +91,13 @@ def test_dsm2_frames_carry_the_commanded_channels(fmt: str, ros_context: Any, ex
     rx = Receiver()
     bridge = start(executor, ros_context, dsm2_port=rx.port, dsm2_format=fmt)
     bits = dsm.DsmFormat.from_name(fmt).bits
-    # start-up: failsafe frames before any command (throttle low, disarmed)
-    assert spin_until(lambda: rx.drain() >= 3, 5.0)
-    first = independent_counts(rx.datagrams[0], bits)
+    # start-up: nothing before the first command (finding R10: a bridge restarted in flight
+    # must not disarm the vehicle; its receiver failsafe covers the silence)
+    withheld = bridge.diagnostics.health.counters
+    assert spin_until(lambda: withheld["periods without a command"] >= 5, 5.0)
+    assert rx.drain() == 0 and bridge.failsafe
+    assert bridge.diagnostics.report().message.startswith("no command yet")
     sticks = StickMapping()
-    assert first[sticks.throttle_channel] == pytest.approx(px4_count(sticks.low_us, bits),
-                                                           abs=1)
-    assert first[sticks.arm_channel] == pytest.approx(px4_count(sticks.low_us, bits), abs=1)
-    assert bridge.failsafe
     # commands: after the slew limit settles every channel is the commanded value +- 1 count
     stream_commands(spin_until, publisher, CMD, 1.0)
     rx.drain()
@@ -146,9 +146,10 @@ def test_non_finite_commands_are_never_sent(ros_context: Any, executor: Any,
         return time.monotonic() > end
 
     spin_until(step, 5.0)
-    rx.drain()
-    assert rx.datagrams and bridge.failsafe  # frames keep flowing, all failsafe
     assert bridge.diagnostics.health.counters["rejected commands"] > 0
+    assert rx.drain() == 0 and bridge.failsafe  # no command was ever taken: nothing sent
+    publisher.publish(command_to_joy(AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.0, False)))
+    assert spin_until(lambda: rx.drain() > 0, 5.0)  # a finite one is
     arm = StickMapping().arm_channel
     assert all(independent_counts(f, 11)[arm] < 700 for f in rx.datagrams)
 
@@ -222,4 +223,88 @@ def test_mavlink_input_reads_real_arducopter_telemetry(ros_context: Any, executo
     assert values["vehicle"] == "1/1" and values["heartbeats"] == "1047"
     assert values["bad_data_chunks"] == "1314"
     assert values["link"] in ("connected", "lost")
-    assert bridge.station.target_system == 1  # learnt from the vehicle
+    assert bridge.mavlink.station.target_system == 1  # learnt from the vehicle
+
+
+class SimVehicle(Receiver):
+    """The sim's MAVLink vehicle (refusing the first arm requests) behind a UDP socket:
+    pumped from the test's spin loop, HEARTBEATs at 10 Hz of wall time."""
+
+    def __init__(self, refuse_arms: int) -> None:
+        super().__init__()
+        from uav_corridor.sim.mavlink_vehicle import MavlinkVehicle
+
+        self.vehicle = MavlinkVehicle(StickMapping(), refuse_arms=refuse_arms)
+        self._last_heartbeat = 0.0
+
+    def pump(self) -> None:
+        from uav_corridor.sim.mavlink_vehicle import VehicleStatus
+
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except BlockingIOError:
+                break
+            self.vehicle.feed(data, addr, time.monotonic())
+        station = self.vehicle.ground_station
+        if station is None:
+            return
+        while self.vehicle.replies:
+            self.sock.sendto(self.vehicle.replies.pop(0), station)
+        if time.monotonic() - self._last_heartbeat > 0.1:
+            self._last_heartbeat = time.monotonic()
+            status = VehicleStatus(0.0, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                   self.vehicle._arm_request, False)
+            self.sock.sendto(self.vehicle.heartbeat(status), station)
+
+
+def test_mavlink_arming_is_retried_until_the_vehicle_reports_armed(
+        ros_context: Any, executor: Any, spin_until: Any, publisher: Any) -> None:
+    """Finding R4: the vehicle refuses the first two arm requests (TEMPORARILY_REJECTED, as
+    failing pre-arm checks do); the bridge sends ARM_DISARM again until its HEARTBEAT says
+    armed, and says so on vehicle/arming."""
+    from std_msgs.msg import String
+
+    sim = SimVehicle(refuse_arms=2)
+    bridge = start(executor, ros_context, protocol="mavlink",
+                   mavlink_url=f"udpout:127.0.0.1:{sim.port}", arming__retry_s=0.1)
+    reports: list[str] = []
+    listener = Node("test_arming_listener", context=ros_context)
+    executor.add_node(listener)
+    listener.create_subscription(String, topics.VEHICLE_ARMING,
+                                 lambda m: reports.append(m.data), qos.LATCHED_EVENTS)
+    idle = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.0, True)
+
+    def step() -> bool:
+        publisher.publish(command_to_joy(idle))
+        sim.pump()
+        return bool(reports) and reports[-1] == "armed"
+
+    assert spin_until(step, 20.0), (reports, sim.vehicle.counters)
+    assert sim.vehicle.counters["arm_refused"] == 2
+    assert sim.vehicle.counters["arm_requests"] >= 3
+    values = bridge.diagnostics.report().values
+    assert int(values["arm retries"]) >= 2 and int(values["arm acks rejected"]) == 2
+    assert int(values["arm acks accepted"]) >= 1 and values["vehicle arming"] == "armed"
+    assert "arming" in reports  # the request was pending while the vehicle refused
+
+
+def test_mavlink_arming_gives_up_after_its_timeout(ros_context: Any, executor: Any,
+                                                   spin_until: Any, publisher: Any) -> None:
+    sim = SimVehicle(refuse_arms=1000)
+    bridge = start(executor, ros_context, protocol="mavlink",
+                   mavlink_url=f"udpout:127.0.0.1:{sim.port}", arming__retry_s=0.1,
+                   arming__timeout_s=1.0)
+    idle = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.0, True)
+
+    def step() -> bool:
+        publisher.publish(command_to_joy(idle))
+        sim.pump()
+        return bridge.mavlink.arming(bridge.now_s()).value == "refused"
+
+    assert spin_until(step, 20.0), sim.vehicle.counters
+    sent = sim.vehicle.counters["arm_requests"]
+    assert 3 <= sent <= 15  # retried at retry_s for timeout_s, then no more
+    end = time.monotonic() + 0.5
+    spin_until(lambda: step() and time.monotonic() > end, 5.0)
+    assert sim.vehicle.counters["arm_requests"] == sent

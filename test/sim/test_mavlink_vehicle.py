@@ -114,6 +114,25 @@ def test_arm_disarm_command_is_acknowledged(gcs: mavlink.MAVLink) -> None:
     assert not out.command.armed and out.command.thrust == pytest.approx(0.3)
 
 
+def test_the_first_arm_requests_can_be_refused(gcs: mavlink.MAVLink) -> None:
+    """`fc.refuse_arm_requests` (failing pre-arm checks): a test of the ground station's
+    retries (finding R4)."""
+    vehicle = MavlinkVehicle(STICKS, refuse_arms=2)
+    arm = pack(gcs, gcs.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1,
+                                            0, 0, 0, 0, 0, 0))
+    for t in (0.0, 0.2):
+        assert vehicle.feed(arm, GCS, t) == []  # not armed
+        (ack,) = gcs.parse_buffer(vehicle.replies.pop())
+        assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    (out,) = vehicle.feed(arm, GCS, 0.4)
+    assert out.command.armed and vehicle.counters["arm_refused"] == 2
+    (ack,) = gcs.parse_buffer(vehicle.replies.pop())
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert vehicle.counters["arm_requests"] == 3
+    (out,) = vehicle.feed(arm, GCS, 0.5)  # armed already: accepted, nothing refused
+    assert out.command.armed and vehicle.counters["arm_refused"] == 2
+
+
 def test_disarm_in_flight_is_denied_unless_forced(gcs: mavlink.MAVLink) -> None:
     vehicle = MavlinkVehicle(STICKS)
 

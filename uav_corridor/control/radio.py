@@ -2,19 +2,23 @@
 
 Every frame is built from the latest finite command, turned into stick pulse widths by the
 `StickMapping`, clamped to the endpoints and slew-rate limited per channel. Before the first
-command, and whenever no command arrived for `command_timeout_s`, the output is the failsafe
-- a real transmitter never goes quiet:
-- before any command, or after a disarmed one: disarmed, throttle low, sticks centred;
+command nothing goes out (finding R10: a radio bridge restarted in flight must not disarm
+the vehicle; the vehicle's own receiver failsafe covers the silence, `fc.failsafe_timeout_s`
+after the last frame). Once commands flowed, whenever none arrived for `command_timeout_s`
+the output is the failsafe:
+- after a disarmed command: disarmed, throttle low, sticks centred;
 - after an armed command (the ground station died in flight): level sticks, the arm switch
   kept on and the throttle at `failsafe_descent_ratio` times the last commanded throttle (a
   slow descent from a hover), until `failsafe_disarm_after_s` of silence; then disarmed.
   Cutting the motors in the air would drop the vehicle; holding the throttle would let it
   drift for ever. When commands come back they take over at once.
-`DsmEncoder` turns the channels into DSM frames.
+`DsmEncoder` turns the channels into DSM frames; `OutputLog` keeps what went out for the
+node's log and /diagnostics.
 """
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -22,6 +26,7 @@ from uav_corridor.common.command import AttitudeThrustCommand
 from uav_corridor.protocols.dsm import DsmFormat, FirmwareMapping, encode_frames
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.util.config import param
+from uav_corridor.util.health import Level
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,14 @@ class RadioLimits:
                                           min=1.0, unit="us/s")
 
 
+class OutputReason(enum.Enum):
+    """Why the radio output is what it is."""
+
+    COMMAND = "command"
+    DESCENT = "command silent: level descent"  # after an armed command
+    DISARMED = "command silent: disarmed"  # after a disarmed one, or silent too long
+
+
 @dataclass(frozen=True)
 class RadioOutput:
     """What goes on the air now: every channel in microseconds and what they mean."""
@@ -49,8 +62,16 @@ class RadioOutput:
     stamp_s: float
     channels_us: dict[int, float]
     command: AttitudeThrustCommand
-    failsafe: bool
-    reason: str
+    reason: OutputReason
+    silent_s: float = 0.0  # how long no command came (in failsafe)
+
+    @property
+    def failsafe(self) -> bool:
+        return self.reason is not OutputReason.COMMAND
+
+    @property
+    def text(self) -> str:
+        return self.reason.value + (f" for {self.silent_s:.2f} s" if self.failsafe else "")
 
 
 class RadioCore:
@@ -90,19 +111,21 @@ class RadioCore:
                                          self.limits.failsafe_descent_ratio, True)
         return AttitudeThrustCommand.disarmed(now_s)
 
-    def output(self, now_s: float) -> RadioOutput:
+    def output(self, now_s: float) -> RadioOutput | None:
+        """What goes on the air now; None before the first command (send nothing)."""
         if self._cmd is None:
-            cmd, failsafe, reason = self.failsafe_command(now_s), True, "no command yet"
-        elif self.silent_s(now_s) > self.limits.command_timeout_s:
-            cmd, failsafe = self.failsafe_command(now_s), True
-            reason = f"command silent for {self.silent_s(now_s):.2f} s"
+            return None
+        silent = self.silent_s(now_s)
+        if silent > self.limits.command_timeout_s:
+            cmd = self.failsafe_command(now_s)
+            reason = OutputReason.DESCENT if cmd.armed else OutputReason.DISARMED
         else:
-            cmd, failsafe, reason = self._cmd, False, "command"
+            cmd, reason, silent = self._cmd, OutputReason.COMMAND, 0.0
         target = {ch: self.sticks.centre_us for ch in range(self.channel_count)}
         target.update(self.sticks.command_to_us(cmd))
         channels = self._limit(target, now_s)
         limited = self.sticks.us_to_command(channels, cmd.stamp_s)
-        return RadioOutput(now_s, channels, limited, failsafe, reason)
+        return RadioOutput(now_s, channels, limited, reason, silent)
 
     def _limit(self, target: dict[int, float], now_s: float) -> dict[int, float]:
         s = self.sticks
@@ -140,3 +163,39 @@ class DsmEncoder:
         frame = frames[self._next % len(frames)]
         self._next += 1
         return frame
+
+
+class OutputLog:
+    """What the bridge sent: frames, whether in failsafe (None: nothing sent yet), why."""
+
+    def __init__(self) -> None:
+        self.frames_sent = 0
+        self.failsafe_frames = 0
+        self.failsafe: bool | None = None
+        self.reason = "no command yet: sending nothing"
+
+    def sent(self, out: RadioOutput) -> tuple[bool, str] | None:
+        """Count a frame; on a change between commanded and failsafe frames, (is it a
+        warning, the log line)."""
+        self.frames_sent += 1
+        self.failsafe_frames += out.failsafe
+        self.reason = out.reason.value
+        if out.failsafe == self.failsafe:
+            return None
+        self.failsafe = out.failsafe
+        if out.failsafe:
+            return True, f"sending failsafe frames: {out.text}"
+        return False, "commands flowing: sending commanded frames"
+
+    def status(self, protocol: str, link: dict[str, str] | None
+               ) -> tuple[Level, str, dict[str, str]]:
+        """/diagnostics: `link` is the MAVLink summary (None on DSM2)."""
+        extra = {"protocol": protocol, "frames_sent": str(self.frames_sent),
+                 "output": self.reason, **(link or {})}
+        if self.failsafe is None:
+            return Level.WARN, self.reason, extra
+        if self.failsafe:
+            return Level.WARN, f"failsafe: {self.reason}", extra
+        if link is not None and link.get("link") != "connected":
+            return Level.WARN, f"vehicle link {link.get('link')}", extra
+        return Level.OK, "sending commands", extra

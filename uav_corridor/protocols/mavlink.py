@@ -1,9 +1,11 @@
 """The MAVLink messages the ground station exchanges with the vehicle (pymavlink, MAVLink 2).
 
 Ground station -> vehicle: HEARTBEAT (1 Hz, MAV_TYPE_GCS), SET_ATTITUDE_TARGET or
-MANUAL_CONTROL (one per command), COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM on arming changes.
-Vehicle -> ground station: anything; HEARTBEAT and ATTITUDE are tracked into a
-`VehicleState`, undecodable bytes (pymavlink BAD_DATA) and sequence gaps into `LinkStats`.
+MANUAL_CONTROL (one per command), COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM (when, is
+`control.arming.ArmingHandshake`'s decision). Vehicle -> ground station: anything;
+HEARTBEAT and ATTITUDE are tracked into a `VehicleState`, COMMAND_ACKs queued (`take_acks`),
+undecodable bytes (pymavlink BAD_DATA) and sequence gaps into `LinkStats`. Recorded
+telemetry (.tlog): `protocols.mavlink_tlog`.
 
 Frames: MAVLink attitudes are FRD body in NED (roll right-wing-down, pitch nose-up, yaw
 clockwise). Our command (uav_corridor.common.command) is FLU in ENU with positive pitch
@@ -21,15 +23,18 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.protocols.mavlink_tlog import (  # noqa: F401 (re-exported, as before)
+    replay_bytes,
+    tlog_records,
+)
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -209,6 +214,8 @@ class GroundStation:
         self.stats = LinkStats()
         self.vehicle: VehicleState | None = None
         self._fixed_target = target_system != 0
+        #: COMMAND_ACKs from the vehicle not taken yet: (command, MAV_RESULT, receive time)
+        self.acks: collections.deque[tuple[int, int, float]] = collections.deque(maxlen=32)
 
     def _new_parser(self) -> Any:
         parser = mavlink.MAVLink(None, srcSystem=self._ids[0], srcComponent=self._ids[1])
@@ -264,7 +271,25 @@ class GroundStation:
                 self._on_heartbeat(msg, now_s)
             elif kind == "ATTITUDE" and self._from_vehicle(msg):
                 self._on_attitude(msg, now_s)
+            elif kind == "COMMAND_ACK" and self._acked_by_vehicle(msg):
+                self.acks.append((int(msg.command), int(msg.result), now_s))
         return msgs
+
+    def take_acks(self, command: int) -> list[tuple[int, float]]:
+        """The (MAV_RESULT, receive time) of the vehicle's COMMAND_ACKs of `command` since the
+        last call; ACKs of other commands are dropped."""
+        out = [(result, t) for cmd, result, t in self.acks if cmd == command]
+        self.acks.clear()
+        return out
+
+    def _acked_by_vehicle(self, msg: Any) -> bool:
+        """A COMMAND_ACK to us from the vehicle (or, before its first HEARTBEAT, from the
+        system we target)."""
+        if getattr(msg, "target_system", 0) not in (0, self._ids[0]):
+            return False
+        if self.vehicle is None:
+            return self.target_system in (0, msg.get_srcSystem())
+        return self._from_vehicle(msg)
 
     def _from_vehicle(self, msg: Any) -> bool:
         return self.vehicle is not None and msg.get_srcSystem() == self.vehicle.system_id \
@@ -310,60 +335,6 @@ class GroundStation:
         if now_s - self.vehicle.last_heartbeat_s > self.heartbeat_timeout_s:
             return "lost"
         return "connected"
-
-
-# --- recorded telemetry ----------------------------------------------------------------------
-
-def tlog_records(path: str | Path) -> Iterator[tuple[float, bytes]]:
-    """A .tlog (8-byte big-endian µs timestamp + one raw packet, repeated) -> (time_s, bytes).
-
-    The packet length is read from its header (MAVLink 1: byte 1 + 8, MAVLink 2: byte 1 +
-    12, +25 with a signature). Where a record does not start with a MAVLink magic byte, the
-    bytes up to the next plausible record (magic byte after a timestamp within an hour of the
-    last one) come out as one chunk, for the parser to report as corrupted data.
-    """
-    data = Path(path).read_bytes()
-    i, last_us = 0, None
-    while i + 9 < len(data):
-        stamp_us = int.from_bytes(data[i:i + 8], "big")
-        if _record_at(data, i, last_us):
-            start = i + 8
-            if data[start] == 0xFE:
-                end = start + data[start + 1] + 8
-            else:
-                end = start + data[start + 1] + 12 + (13 if data[start + 2] & 0x01 else 0)
-            yield stamp_us * 1e-6, data[start:end]
-            i, last_us = end, stamp_us
-            continue
-        j = i + 1
-        while j + 9 < len(data) and not _record_at(data, j, last_us):
-            j += 1
-        if j + 9 >= len(data):
-            j = len(data)
-        yield (last_us or 0) * 1e-6, data[i:j]
-        i = j
-
-
-def _record_at(data: bytes, i: int, last_us: int | None) -> bool:
-    if data[i + 8] not in (0xFE, 0xFD):
-        return False
-    if last_us is None:
-        return True
-    stamp_us = int.from_bytes(data[i:i + 8], "big")
-    return last_us - 1_000_000 <= stamp_us <= last_us + 3_600_000_000
-
-
-def replay_bytes(path: str | Path, chunk_bytes: int = 1024) -> Iterator[bytes]:
-    """The link bytes of a .tlog (timestamps removed), cut into chunks of about `chunk_bytes`:
-    what a UDP stream of the same traffic carries."""
-    chunk = bytearray()
-    for _, packet in tlog_records(path):
-        chunk += packet
-        if len(chunk) >= chunk_bytes:
-            yield bytes(chunk)
-            chunk.clear()
-    if chunk:
-        yield bytes(chunk)
 
 
 def summarise(station: GroundStation, now_s: float) -> dict[str, str]:

@@ -33,7 +33,6 @@ from uav_corridor.control.controller import (
     StateError,
     TickResult,
 )
-from uav_corridor.control.reference import ReferenceError
 from uav_corridor.control.status import detail, status
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.conversions.command import command_to_joy
@@ -93,10 +92,9 @@ class PositionControllerNode(Node):
         self._published_phase: Phase | None = None
         self._timer = self.create_timer(self._period_s, self.tick)
         self._publish_phase()
-        self.get_logger().info(
-            f"{self.config.law} law at {self.config.rate_hz:.0f} Hz, mass "
-            f"{self.config.vehicle.mass_kg:.3f} kg, max thrust "
-            f"{self.config.vehicle.max_thrust_n:.2f} N")
+        v = self.config.vehicle
+        self.get_logger().info(f"{self.config.law} law at {self.config.rate_hz:.0f} Hz, mass "
+                               f"{v.mass_kg:.3f} kg, max thrust {v.max_thrust_n:.2f} N")
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -113,10 +111,8 @@ class PositionControllerNode(Node):
             self.tick()
 
     def _on_offset(self, msg: Vector3Stamped) -> None:
-        try:
-            self.core.update_corridor_offset(vector3_to_offset(msg))
-        except (MessageConversionError, StateError) as exc:
-            self._bad_input("corridor_offset", exc)
+        self._request("corridor_offset",
+                      lambda: self.core.update_corridor_offset(vector3_to_offset(msg)))
 
     def _on_goal(self, msg: PoseStamped) -> None:
         self._request("goal", lambda: self.core.goto(*pose_to_goal(msg), self.now_s()))
@@ -126,22 +122,23 @@ class PositionControllerNode(Node):
                                                             self.now_s()))
 
     def _request(self, what: str, action: Any) -> None:
+        """An input that is a request (a Reply to log) or an update (None)."""
         try:
-            self._log_reply(action())
-        except (MessageConversionError, ReferenceError) as exc:
+            reply = action()
+        except ValueError as exc:  # MessageConversionError, ReferenceError, StateError...
             self._bad_input(what, exc)
+            return
+        if reply is not None:
+            self._log_reply(reply)
 
     def _on_arming(self, msg: String) -> None:
-        try:
-            self.core.update_vehicle_arming(VehicleArming.parse(msg.data), self.now_s())
-        except ValueError as exc:
-            self._bad_input("vehicle arming", exc)
+        self._request("vehicle arming", lambda: self.core.update_vehicle_arming(
+            VehicleArming.parse(msg.data), self.now_s()))
 
     def _bad_input(self, what: str, exc: Exception) -> None:
         self.diagnostics.health.count(f"bad {what}")
         self.get_logger().warn(f"ignored {what}: {exc}", throttle_duration_sec=5.0)
 
-    # --- services ----------------------------------------------------------------------------
     def _serve(self, action: Any) -> Any:
         def handle(request: Any, response: Any) -> Any:
             reply = action(request, self.now_s())
@@ -192,6 +189,7 @@ class PositionControllerNode(Node):
         if self.core.phase is not self._published_phase:
             self._published_phase = self.core.phase
             self._phase_pub.publish(String(data=self.core.phase.value))
+
 
 CONFIG = PositionControllerConfig
 NODE = PositionControllerNode

@@ -1,30 +1,36 @@
 """radio_bridge: /cmd/attitude_thrust -> the radio link (DSM2 frames or MAVLink).
 
 DSM2: one 16-byte frame per frame period (22 ms for 1024, 11 ms for 2048) to
-`dsm2_host:dsm2_port` over UDP, or to `dsm2_serial` (115200 8N1) for a real transmitter
-module. MAVLink (pymavlink, MAVLink 2) to `mavlink_url`: HEARTBEAT at `heartbeat_rate_hz`,
-SET_ATTITUDE_TARGET or MANUAL_CONTROL for every command, COMMAND_LONG ARM_DISARM when the
-arm state changes (repeated until the vehicle's HEARTBEAT agrees); the vehicle's HEARTBEAT
-and ATTITUDE are read back in a thread and reported with the link state on /diagnostics.
-Before the first command and whenever commands stop for `limits.command_timeout_s`, failsafe
-values go out instead (`uav_corridor.control.radio`).
+`dsm2_host:dsm2_port` (UDP) or `dsm2_serial` (115200 8N1, a transmitter module). MAVLink
+(pymavlink, MAVLink 2) to `mavlink_url`: HEARTBEATs, a setpoint per command, ARM_DISARM with
+COMMAND_ACK handling until the vehicle's HEARTBEAT agrees (`arming.*`); `vehicle/arming`
+(latched) says what the vehicle's arming is. Nothing is sent before the first command (the
+vehicle's receiver failsafe covers a restart), failsafe values after `limits.command_timeout_s`
+of silence. The policies are in `uav_corridor.control` (radio, arming, mavlink_radio).
 """
 
 from __future__ import annotations
 
-import threading
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
+from std_msgs.msg import String
 
 from uav_corridor.common.command import NonFiniteCommandError
+from uav_corridor.control.arming import ArmingConfig, VehicleArming
 from uav_corridor.control.link import LinkError, open_link
-from uav_corridor.control.radio import DsmEncoder, RadioCore, RadioLimits, RadioOutput
+from uav_corridor.control.mavlink_radio import MavlinkRadio
+from uav_corridor.control.radio import (
+    DsmEncoder,
+    OutputLog,
+    RadioCore,
+    RadioLimits,
+    RadioOutput,
+)
 from uav_corridor.protocols.dsm import FIRMWARE_MAPPINGS, DsmFormat
-from uav_corridor.protocols.mavlink import MESSAGE_KINDS, GroundStation, summarise
+from uav_corridor.protocols.mavlink import MESSAGE_KINDS
 from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.ros import qos, topics
 from uav_corridor.ros.conversions.command import joy_to_command
@@ -65,6 +71,7 @@ class RadioBridgeConfig:
                                        unit="Hz")
     mavlink_failsafe_rate_hz: float = param(50.0, "setpoint rate while in failsafe",
                                             min=1.0, unit="Hz")
+    arming: ArmingConfig = field(default_factory=ArmingConfig)
     sticks: StickMapping = field(default_factory=StickMapping)
     limits: RadioLimits = field(default_factory=RadioLimits)
 
@@ -75,36 +82,31 @@ class RadioBridge(Node):
         self.config = c = declare_config(self, RadioBridgeConfig)
         self.core = RadioCore(c.sticks, c.limits, c.channel_count)
         self.diagnostics = DiagnosticsPublisher(self, status=self._status)
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._failsafe: bool | None = None
-        self._reason = "starting"
-        self.frames_sent = 0
-        self.t0_s = time.monotonic()
+        self.output_log = OutputLog()
+        self._arming_pub = self.create_publisher(String, topics.VEHICLE_ARMING, qos.LATCHED)
+        self._arming: VehicleArming | None = None
+        self.mavlink: MavlinkRadio | None = None
         if c.protocol == "dsm2":
             url = f"serial:{c.dsm2_serial}:115200" if c.dsm2_serial else \
                 f"udpout:{c.dsm2_host}:{c.dsm2_port}"
             self.encoder = DsmEncoder(DsmFormat.from_name(c.dsm2_format),
                                       FIRMWARE_MAPPINGS[c.firmware])
             self.link = self._open(url)
-            self.station = None
             self.create_timer(self.encoder.fmt.period_s, self._send_dsm)
+            self._publish_arming(VehicleArming.NO_FEEDBACK)  # DSM2 tells nothing back
         else:
             self.link = self._open(c.mavlink_url)
-            self._datagrams = not c.mavlink_url.startswith("serial:")
-            self.station = GroundStation(self.link, c.target_system, c.target_component,
-                                         heartbeat_timeout_s=c.heartbeat_timeout_s)
-            self._last_setpoint_s = float("-inf")
-            self._sent_arm: bool | None = None
-            self._last_arm_send_s = float("-inf")
-            self.create_timer(1.0 / c.heartbeat_rate_hz, self._send_heartbeat)
-            self.create_timer(1.0 / c.mavlink_failsafe_rate_hz, self._mavlink_failsafe_tick)
-            self._reader = threading.Thread(target=self._read_loop, name="mavlink-reader",
-                                            daemon=True)
-            self._reader.start()
+            self.mavlink = MavlinkRadio(
+                self.link, c.sticks, c.arming, target_system=c.target_system,
+                target_component=c.target_component, heartbeat_timeout_s=c.heartbeat_timeout_s,
+                message=c.mavlink_message, max_rate_hz=c.mavlink_max_rate_hz,
+                datagrams=not c.mavlink_url.startswith("serial:"))
+            self.create_timer(1.0 / c.heartbeat_rate_hz, self.mavlink.heartbeat)
+            self.create_timer(1.0 / c.mavlink_failsafe_rate_hz, self._mavlink_tick)
+            self.mavlink.start_reader(self.now_s)
         self.create_subscription(Joy, topics.COMMAND, self._on_command, qos.COMMAND)
-        self.get_logger().info(f"{c.protocol} radio bridge up; failsafe frames until the "
-                               f"first command")
+        self.get_logger().info(f"{c.protocol} radio bridge up; nothing is sent until the "
+                               "first command (the vehicle's receiver failsafe meanwhile)")
 
     def _open(self, url: str) -> Any:
         try:
@@ -126,92 +128,63 @@ class RadioBridge(Node):
                                    throttle_duration_sec=5.0)
             return
         self.diagnostics.health.tick("commands", now)
-        if self.station is not None and \
-                now - self._last_setpoint_s >= 1.0 / self.config.mavlink_max_rate_hz:
+        if self.mavlink is not None and self.mavlink.setpoint_due(now):
             self._send_mavlink(self.core.output(now))
 
     # --- DSM2 --------------------------------------------------------------------------------
     def _send_dsm(self) -> None:
         out = self.core.output(self.now_s())
+        if out is None:
+            self.diagnostics.health.count("periods without a command")
+            return
         self.link.write(self.encoder.next_frame(out.channels_us))
         self._sent(out)
 
     # --- MAVLink -----------------------------------------------------------------------------
-    def _send_heartbeat(self) -> None:
-        with self._lock:
-            self.station.send_heartbeat()  # type: ignore[union-attr]
-
-    def _mavlink_failsafe_tick(self) -> None:
+    def _mavlink_tick(self) -> None:
         now = self.now_s()
+        report = self.mavlink.arming_update(now)  # type: ignore[union-attr]
+        if report is not None:
+            self._publish_arming(report)
         if self.core.silent_s(now) > self.config.limits.command_timeout_s:
             self._send_mavlink(self.core.output(now))
 
-    def _send_mavlink(self, out: RadioOutput) -> None:
-        c, station = self.config, self.station
-        assert station is not None
-        with self._lock:
-            armed = out.command.armed
-            vehicle = station.vehicle
-            disagrees = vehicle is not None and vehicle.armed != armed
-            if armed != self._sent_arm or (disagrees and out.stamp_s
-                                           - self._last_arm_send_s >= 1.0):
-                station.send_arm(armed)
-                self._sent_arm, self._last_arm_send_s = armed, out.stamp_s
-            if c.mavlink_message == "set_attitude_target":
-                ms = int((time.monotonic() - self.t0_s) * 1e3)
-                station.send_attitude_target(out.command, ms)
-            else:
-                station.send_manual_control(out.command, c.sticks.max_tilt_rad,
-                                            c.sticks.max_yaw_rate_rad_s)
-        self._last_setpoint_s = out.stamp_s
+    def _send_mavlink(self, out: RadioOutput | None) -> None:
+        if out is None:
+            self.diagnostics.health.count("periods without a command")
+            return
+        self.mavlink.send(out)  # type: ignore[union-attr]
         self._sent(out)
 
-    def _read_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data = self.link.read(0.2)
-            except OSError:
-                break
-            if data:
-                with self._lock:
-                    self.station.receive(data, self.now_s(),  # type: ignore[union-attr]
-                                         datagram=self._datagrams)
+    def _publish_arming(self, report: VehicleArming) -> None:
+        if report is not self._arming:
+            self.get_logger().info(f"vehicle arming: {report.value}")
+        self._arming = report
+        self._arming_pub.publish(String(data=report.value))
 
     # --- bookkeeping -------------------------------------------------------------------------
     def _sent(self, out: RadioOutput) -> None:
-        self.frames_sent += 1
-        health = self.diagnostics.health
-        health.tick("frames", out.stamp_s)
-        if out.failsafe:
-            health.count("failsafe frames")
-        if out.failsafe != self._failsafe:
-            if out.failsafe:
-                self.get_logger().warn(f"sending failsafe frames: {out.reason}")
-            else:
-                self.get_logger().info("commands flowing: sending commanded frames")
-            self._failsafe = out.failsafe
-        self._reason = out.reason
+        self.diagnostics.health.tick("frames", out.stamp_s)
+        change = self.output_log.sent(out)
+        if change is not None and change[0]:
+            self.get_logger().warn(change[1])
+        elif change is not None:  # rclpy: one severity per call site
+            self.get_logger().info(change[1])
 
     @property
     def failsafe(self) -> bool:
-        return bool(self._failsafe)
+        """Not sending commanded frames (nothing yet, or the failsafe)."""
+        return self.output_log.failsafe is not False
 
     def _status(self, now_s: float) -> tuple[Level, str, dict[str, str]]:
-        extra = {"protocol": self.config.protocol, "frames_sent": str(self.frames_sent),
-                 "output": self._reason}
-        if self.station is not None:
-            with self._lock:
-                extra.update(summarise(self.station, now_s))
-        if self._failsafe:
-            return Level.WARN, f"failsafe: {self._reason}", extra
-        if self.station is not None and extra.get("link") != "connected":
-            return Level.WARN, f"vehicle link {extra.get('link')}", extra
-        return Level.OK, "sending commands", extra
+        link = self.mavlink.summary(now_s) if self.mavlink is not None else None
+        level, message, extra = self.output_log.status(self.config.protocol, link)
+        extra["failsafe frames count"] = str(self.output_log.failsafe_frames)
+        return level, message, extra
 
     def destroy_node(self) -> None:
-        self._stop.set()
-        if self.station is not None and self._reader.is_alive():
-            self._reader.join(timeout=1.0)
+        if self.mavlink is not None:
+            self.mavlink.stop_reader()
         self.link.close()
         super().destroy_node()
 

@@ -51,6 +51,10 @@ class FlightControllerConfig:
         unit="s")
     arm_max_thrust: float = param(0.1, "arming is accepted only at or below this thrust "
                                   "setpoint (1 = no check)", min=0.0, max=1.0)
+    refuse_arm_requests: int = param(
+        0, "MAVLink: the first this many ARM_DISARM arm requests are refused (COMMAND_ACK "
+        "TEMPORARILY_REJECTED, as failing pre-arm checks do): a test of the ground "
+        "station's arming retries", min=0, max=1000)
     disarm_debounce_s: float = param(0.1, "in the air, the arm request must stay off this long "
                                      "before disarming (a switch debounce)", min=0.0, max=2.0,
                                      unit="s")

@@ -11,7 +11,8 @@ Accepted (MAVLink 1 or 2, any sender system; target_system 0 or ours):
 - COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arms, 0 disarms (answered with
   COMMAND_ACK); arming takes effect when the thrust setpoint is low. As PX4 and ArduPilot
   do, a disarm while the vehicle is flying (not landed) is DENIED unless forced
-  (param2 = 21196).
+  (param2 = 21196). The first `refuse_arms` arm requests are TEMPORARILY_REJECTED (failing
+  pre-arm checks, `fc.refuse_arm_requests`), a test of the ground station's retries.
 - HEARTBEAT: remembers the ground station's address (telemetry goes there).
 Every datagram is parsed on its own (a datagram carries whole packets), so a truncated one
 cannot corrupt the next. Sent back: HEARTBEAT (1 Hz) and ATTITUDE (NED/FRD) to the last
@@ -70,17 +71,18 @@ class MavlinkVehicle:
     """Vehicle-side MAVLink endpoint logic (no socket: datagrams in, datagrams out).
 
     Counters: `datagrams`, `messages`, `commands`, `bad_data`, `truncated`, `oversized`,
-    `unsupported`, `wrong_target`, `rejected_sender`, `arm_requests`, `disarm_denied`.
+    `unsupported`, `wrong_target`, `rejected_sender`, `arm_requests`, `disarm_denied`,
+    `arm_refused`.
     """
 
     COUNTERS = ("datagrams", "messages", "commands", "bad_data", "truncated", "oversized",
                 "unsupported", "wrong_target", "rejected_sender", "arm_requests",
-                "disarm_denied")
+                "disarm_denied", "arm_refused")
 
     def __init__(self, sticks: StickMapping, system_id: int = 1, component_id: int = 1,
                  vehicle_type: int = mavlink.MAV_TYPE_QUADROTOR,
                  allowed_senders: Iterable[str] = ("127.0.0.1",),
-                 max_datagram_bytes: int = 2048) -> None:
+                 max_datagram_bytes: int = 2048, refuse_arms: int = 0) -> None:
         self.sticks = sticks
         self.system_id = system_id
         self.component_id = component_id
@@ -90,6 +92,7 @@ class MavlinkVehicle:
         self.counters: collections.Counter = collections.Counter({k: 0 for k in self.COUNTERS})
         self.ground_station: tuple[str, int] | None = None
         self._tx = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.refuse_arms = refuse_arms  # arm requests still to refuse
         self._arm_request = False
         self._last: RadioCommand | None = None
         self.replies: list[bytes] = []  # COMMAND_ACKs waiting to be sent
@@ -163,12 +166,16 @@ class MavlinkVehicle:
             arm = msg.param1 >= 0.5
             denied = not arm and self._arm_request and not landed and \
                 round(msg.param2) != FORCE_DISARM
-            result = mavlink.MAV_RESULT_DENIED if denied else mavlink.MAV_RESULT_ACCEPTED
+            refused = arm and not self._arm_request and self.refuse_arms > 0
+            result = mavlink.MAV_RESULT_DENIED if denied else \
+                mavlink.MAV_RESULT_TEMPORARILY_REJECTED if refused else \
+                mavlink.MAV_RESULT_ACCEPTED
             ack = self._tx.command_ack_encode(msg.command, result, 0, 0,
                                               msg.get_srcSystem(), msg.get_srcComponent())
             self.replies.append(bytes(ack.pack(self._tx)))
-            if denied:
-                self.counters["disarm_denied"] += 1
+            if denied or refused:
+                self.counters["disarm_denied" if denied else "arm_refused"] += 1
+                self.refuse_arms -= refused
                 return None
             self._arm_request = arm
             last = self._last.command if self._last is not None else \

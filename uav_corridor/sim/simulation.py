@@ -97,7 +97,8 @@ class Simulation:
         self.mavlink = MavlinkVehicle(sticks, radio.mavlink_system_id,
                                       radio.mavlink_component_id,
                                       MAV_TYPES[self.platform.frame], radio.allowed_senders,
-                                      radio.mavlink_max_datagram_bytes)
+                                      radio.mavlink_max_datagram_bytes,
+                                      refuse_arms=config.fc.refuse_arm_requests)
         self.dsm_endpoint = UdpEndpoint(radio.bind_address, radio.dsm2_port)
         self._resources.append(self.dsm_endpoint.close)
         self.mavlink_endpoint = UdpEndpoint(radio.bind_address, radio.mavlink_port)
