@@ -75,19 +75,11 @@ vanishing_point_node:
         # the corridor axis must be within this angle of the optical axis (else there is no finite vanishing point ahead) [rad] (range 0.1 .. 1.5)
         max_corridor_angle_rad: 0.75
       principal_lines:
-        # angular width of the weights w = exp(-0.5 theta^2 / sigma^2) [rad] (range 0.002 .. 0.5)
-        sigma_rad: 0.02
-        # weighted covariance / eigenvector iterations (range 1 .. 100)
-        iterations: 3
-        # bins (over 90 deg) of the histogram that initialises each quadrant's line at its strongest mode (range 9 .. 900)
-        histogram_bins: 90
         # candidate lines kept per quadrant (the groups of segments with the largest log-depth coverage) (range 1 .. 8)
         candidates: 6
         # segments of a quadrant whose angles (through the VP) follow each other within this form one candidate line [rad] (range 0.0001 .. 0.2)
         cluster_tolerance_rad: 0.006
-        # four lines are consistent when their log-slope residual (see docs/vision.md) is below this; else the best consistent choice of three is used (range 0.01 .. 10.0)
-        max_residual: 0.3
-        # a candidate edge is refuted by this many end points on the wrong side of it: vertical segments (walls) beyond it, lateral ones (floor, ceiling) short of it (range 1 .. 1000)
+        # a candidate edge is ruled out by this many end points on the wrong side of it: vertical segments (walls) beyond it, lateral ones (floor, ceiling) short of it (range 1 .. 1000)
         max_violations: 2
         # a segment that also fits another axis within this many consensus thresholds is ambiguous (on the image line joining two VPs) and not used (range 1.0 .. 100.0)
         ambiguity_margin: 3.0
@@ -95,13 +87,13 @@ vanishing_point_node:
         neighbour_rad: 0.06
         # an evidence end point within this angle of a candidate edge (plus evidence_margin_px) is on it, farther it is on one side [rad] (range 0.0 .. 0.5)
         evidence_tolerance_rad: 0.01
-        # an evidence end point is on the wrong side only beyond 2 sigma plus this distance (blur lengthens segments) [px] (range 0.0 .. 50.0)
+        # ... plus this distance, over the point's distance from the VP (blur lengthens segments) [px] (range 0.0 .. 50.0)
         evidence_margin_px: 3.0
         # end points closer than this to the VP are not used as evidence (the far end of the corridor; normalised image units) (range 0.0 .. 1.0)
         evidence_min_radius: 0.08
-        # segments a quadrant needs to have a principal line (range 1 .. 1000)
+        # segments a candidate line needs (range 1 .. 1000)
         min_segments: 1
-        # quadrants with a principal line needed for a pose (3 determine y_r and z_r, 4 also check them) (range 3 .. 4)
+        # quadrants with a principal line needed for a pose (3 determine y_r and z_r, 4 also check them; one fewer with the known aspect) (range 3 .. 4)
         min_quadrants: 3
         # end points closer than this to the finite VP are ignored (normalised image units, i.e. px / f) (range 0.0 .. 1.0)
         min_radius: 0.02
@@ -135,7 +127,7 @@ vanishing_point_node:
         # ... for another candidate just outside it (range -100.0 .. 100.0)
         outer_neighbour_gain: -1.36
         # candidates per quadrant tried in hypotheses (the best by their evidence) (range 1 .. 8)
-        max_candidates: 4
+        max_candidates: 3
         # candidates whose evidence is below this are not tried (clearly clutter) (range -100.0 .. 100.0)
         prune_llr: -4.0
         # centre of the prior on a corridor's height / width (log-normal) (range 0.01 .. 100.0)

@@ -92,10 +92,10 @@ def test_wrong_size_image_is_reported_per_image(tmp_path: Path, images, capsys) 
 
 def test_parameter_overrides() -> None:
     p = apply_overrides(EstimatorParams(), ["ransac.iterations=300", "segments.detector=lsd",
-                                            "principal_lines.sigma_rad=0.03",
+                                            "principal_lines.neighbour_rad=0.03",
                                             "corridor_width_m=2"])
     assert p.ransac.iterations == 300 and p.segments.detector == "lsd"
-    assert p.principal_lines.sigma_rad == 0.03 and p.corridor_width_m == 2.0
+    assert p.principal_lines.neighbour_rad == 0.03 and p.corridor_width_m == 2.0
     for bad, match in (("ransac=3", "group"), ("ransac.iterations=many", "must be a int"),
                        ("segments.nfa_validation=1", "must be a bool"), ("x", "NAME=VALUE")):
         with pytest.raises(UsageError, match=match):

@@ -7,11 +7,13 @@ finite VP is the origin and an edge parallel to the corridor at (dy, dz) = (y_e 
 from the camera is the ray from the origin with direction (-dy, -dz), whatever the depth.
 
 Quadrants (signs of u', v'): right-ceiling (+, -), right-floor (+, +), left-ceiling (-, -),
-left-floor (-, +). Per quadrant the seed's weighted covariance about the VP,
-C = sum_n w_n [x_n^2, x_n y_n; x_n y_n, y_n^2] over the end points of the supporting segments,
-gives the edge direction as its principal eigenvector; w_n = exp(-0.5 theta_n^2 / sigma^2)
-with theta_n the angle between end point n and the previous line, iterated from the strongest
-mode of the quadrant's length-weighted angle histogram.
+left-floor (-, +). A quadrant holds more lines through the VP than its corner (door tops,
+rails, trims, tile joints, light strips), so it gets several *candidate* lines: its segments
+grouped by angle, each group's line the seed's covariance fit about the VP
+(C = sum_n [x_n^2, x_n y_n; x_n y_n, y_n^2] over the group's end points, the line its
+principal eigenvector), with the evidence about it from the wall and floor structure
+(`Candidates`). `cross_section.choose` then picks one candidate (or none) per quadrant as a
+whole rectangle.
 
 Offsets, exactly (pinhole camera inside a rectangular corridor of half-width W, half-height
 H, camera at lateral y and height z): the edges have tan(angle) t = |dz| / |dy| with
@@ -305,30 +307,6 @@ def _clusters(seg_phi: np.ndarray, coverage: np.ndarray, quadrant: np.ndarray,
     support[g_quadrant[sel], rank[keep]] = g_cover[sel]
     count[g_quadrant[sel], rank[keep]] = g_count[sel]
     return line, support, count
-
-
-def _candidates(seg_phi: np.ndarray, weight: np.ndarray, quadrant: np.ndarray,
-                params: PrincipalLineParams) -> np.ndarray:
-    """(4, K) initial line angles: the K strongest modes of each quadrant's weighted
-    histogram of segment angles (box-smoothed over +-sigma), -1 where there are fewer (a
-    finite sentinel: NaN would spread through the one-hot sums)."""
-    bins = params.histogram_bins
-    index = quadrant * bins + np.minimum((seg_phi * (2 / math.pi * bins)).astype(np.intp),
-                                         bins - 1)
-    hist = np.bincount(index, weights=weight, minlength=_NQ * bins).reshape(_NQ, bins)
-    half = max(1, round(params.sigma_rad / (math.pi / 2) * bins))
-    csum = np.zeros((_NQ, bins + 2 * half + 1))
-    np.cumsum(hist, axis=1, out=csum[:, half + 1: half + 1 + bins])
-    csum[:, half + 1 + bins:] = csum[:, half + bins: half + bins + 1]
-    smooth = csum[:, 2 * half + 1:] - csum[:, :bins]                 # box sum over +-half
-    padded = np.full((_NQ, bins + 2), -1.0)
-    padded[:, 1:-1] = smooth
-    score = np.where((smooth > 0) & (smooth >= padded[:, :-2]) & (smooth > padded[:, 2:]),
-                     smooth, -1.0)
-    order = np.argsort(-score, axis=1, kind="stable")[:, : params.candidates]
-    angle = (order + 0.5) * (math.pi / 2 / bins)
-    return np.where(np.take_along_axis(score, order, axis=1) > 0, angle, -1.0)
-
 
 
 def offsets(angle_rad: tuple[float, ...]) -> Offsets | None:

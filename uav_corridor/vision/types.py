@@ -163,24 +163,13 @@ class RansacParams:
 class PrincipalLineParams:
     """Principal corridor-edge lines per quadrant (seed 2.1.5)."""
 
-    sigma_rad: float = param(0.02, "angular width of the weights w = exp(-0.5 theta^2 / "
-                                   "sigma^2)", min=0.002, max=0.5, unit="rad")
-    iterations: int = param(3, "weighted covariance / eigenvector iterations", min=1,
-                            max=100)
-    histogram_bins: int = param(90, "bins (over 90 deg) of the histogram that initialises "
-                                    "each quadrant's line at its strongest mode",
-                                min=9, max=900)
     candidates: int = param(6, "candidate lines kept per quadrant (the groups of segments "
                                "with the largest log-depth coverage)", min=1, max=8)
     cluster_tolerance_rad: float = param(
         0.006, "segments of a quadrant whose angles (through the VP) follow each other "
                "within this form one candidate line", min=1e-4, max=0.2, unit="rad")
-    max_residual: float = param(
-        0.3, "four lines are consistent when their log-slope residual (see docs/vision.md) "
-             "is below this; else the best consistent choice of three is used", min=0.01,
-        max=10.0)
     max_violations: int = param(
-        2, "a candidate edge is refuted by this many end points on the wrong side of it: "
+        2, "a candidate edge is ruled out by this many end points on the wrong side of it: "
            "vertical segments (walls) beyond it, lateral ones (floor, ceiling) short of it",
         min=1, max=1000)
     ambiguity_margin: float = param(
@@ -195,16 +184,15 @@ class PrincipalLineParams:
               "evidence_margin_px) is on it, farther it is on one side", min=0.0, max=0.5,
         unit="rad")
     evidence_margin_px: float = param(
-        3.0, "an evidence end point is on the wrong side only beyond 2 sigma plus this "
-             "distance (blur lengthens segments)", min=0.0, max=50.0, unit="px")
+        3.0, "... plus this distance, over the point's distance from the VP (blur lengthens "
+             "segments)", min=0.0, max=50.0, unit="px")
     evidence_min_radius: float = param(
         0.08, "end points closer than this to the VP are not used as evidence (the far end "
               "of the corridor; normalised image units)", min=0.0, max=1.0)
-    min_segments: int = param(1, "segments a quadrant needs to have a principal line",
-                              min=1, max=1000)
+    min_segments: int = param(1, "segments a candidate line needs", min=1, max=1000)
     min_quadrants: int = param(3, "quadrants with a principal line needed for a pose "
-                                  "(3 determine y_r and z_r, 4 also check them)",
-                               min=3, max=4)
+                                  "(3 determine y_r and z_r, 4 also check them; one fewer "
+                                  "with the known aspect)", min=3, max=4)
     min_radius: float = param(0.02, "end points closer than this to the finite VP are "
                                     "ignored (normalised image units, i.e. px / f)",
                               min=0.0, max=1.0)
@@ -250,7 +238,7 @@ class CrossSectionParams:
         min=-100.0, max=100.0)
     outer_neighbour_gain: float = param(-1.36, "... for another candidate just outside it",
                                         min=-100.0, max=100.0)
-    max_candidates: int = param(4, "candidates per quadrant tried in hypotheses (the best by "
+    max_candidates: int = param(3, "candidates per quadrant tried in hypotheses (the best by "
                                    "their evidence)", min=1, max=8)
     prune_llr: float = param(-4.0, "candidates whose evidence is below this are not tried "
                                    "(clearly clutter)", min=-100.0, max=100.0)

@@ -1,10 +1,12 @@
 """`uav-corridor bench vision`: per-frame time of the corridor pipeline against OpenCV's line
 detection alone, at 320x240 and 640x480, on one core.
 
-Frames: synthetic corridors (moderate noise, varied poses) and, when the shared data is on
-this machine, the York Urban images resized to each size. Each frame is timed twice in turn
-(detection alone: gray conversion + EDLines/LSD; then the whole `estimate`), so both see the
-same machine load; the ratio of the medians is the pipeline's cost over detection.
+Frames: synthetic corridors (moderate noise, varied poses), cluttered corridors (issue 14's
+evaluation set: doors, trims, rails, lights, random size and degradations) and, when the
+shared data is on this machine, the York Urban images resized to each size. Each frame is
+timed twice in turn (detection alone: gray conversion + EDLines/LSD; then the whole
+`estimate`), so both see the same machine load; the ratio of the medians is the pipeline's
+cost over detection.
 """
 
 from __future__ import annotations
@@ -52,8 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="timed frames per size and source (default 300)")
     parser.add_argument("--sizes", default="320x240,640x480",
                         help="comma-separated WxH sizes (default 320x240,640x480)")
-    parser.add_argument("--source", choices=("synthetic", "yud", "both"), default="both",
-                        help="frames: synthetic corridors, York Urban images, or both")
+    parser.add_argument("--source", choices=("synthetic", "clutter", "yud", "both", "all"),
+                        default="all",
+                        help="frames: synthetic corridors, cluttered corridors, York Urban "
+                             "images, both (synthetic and York Urban) or all (default)")
     parser.add_argument("--detector", choices=("edlines", "lsd"), default="edlines")
     parser.add_argument("--threads", type=int, default=1,
                         help="OpenCV threads (default 1: one core)")
@@ -69,6 +73,14 @@ def synthetic_frames(size: tuple[int, int], count: int = 12) -> tuple[CameraMode
                                       roll_rad=float(roll), pitch_rad=float(pitch),
                                       yaw_rad=float(yaw), noise="moderate", seed=i).image)
     return camera, frames
+
+
+def clutter_frames(size: tuple[int, int], count: int = 24) -> tuple[CameraModel, list]:
+    """Cluttered corridors of the validation set (seed 1) at this size."""
+    from uav_corridor.vision.validation import cluttered_cases, render_case
+
+    camera = CameraModel.from_fov(size[0], size[1], HFOV_RAD)
+    return camera, [render_case(camera, case).image for case in cluttered_cases(count, 1)]
 
 
 def yud_frames(size: tuple[int, int]) -> tuple[CameraModel, list] | None:
@@ -143,10 +155,13 @@ def run(args: argparse.Namespace) -> int:
     params = EstimatorParams(segments=SegmentParams(detector=args.detector))
     rows = []
     for size in sizes:
-        if args.source in ("synthetic", "both"):
+        if args.source in ("synthetic", "both", "all"):
             camera, images = synthetic_frames(size)
             rows.append(measure("synthetic", camera, images, args.frames, params))
-        if args.source in ("yud", "both"):
+        if args.source in ("clutter", "all"):
+            camera, images = clutter_frames(size)
+            rows.append(measure("clutter", camera, images, args.frames, params))
+        if args.source in ("yud", "both", "all"):
             loaded = yud_frames(size)
             if loaded is None:
                 print(f"York Urban images not found: skipped at {size[0]}x{size[1]}")
