@@ -15,13 +15,25 @@ nodes:
     restart: on-failure         # never (default) | on-failure | always
     max_restarts: 3
     required: true              # the graph fails when this node ends for good
+    container: control          # optional: run in that container's process (below)
+containers:                     # optional settings of the containers the nodes name
+  control:
+    restart: on-failure         # of the container's process (a crash of the whole process)
+    max_restarts: 3
+    share_clock: true           # one /clock subscription for the container's nodes
 ```
+
+A container is one process with one rclpy context (one DDS participant) and one executor
+for all its nodes, like an rclcpp component container (`uav_corridor.ros.container`). A node
+in a container keeps its own name, namespace, parameters, remappings, restart policy and
+`required` flag; the container restarts a node that raised out of a callback by that policy.
+A node not in a container is its own process.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +46,9 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)*/?")
 _ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _NODE_KEYS = {"node", "name", "namespace", "params_files", "parameters", "remappings",
-              "restart", "max_restarts", "required"}
-_GRAPH_KEYS = {"graph", "use_sim_time", "params_files", "environment", "nodes"}
+              "restart", "max_restarts", "required", "container"}
+_CONTAINER_KEYS = {"restart", "max_restarts", "share_clock"}
+_GRAPH_KEYS = {"graph", "use_sim_time", "params_files", "environment", "nodes", "containers"}
 
 
 class GraphFileError(ValueError):
@@ -53,6 +66,17 @@ class NodeEntry:
     restart: str = "never"
     max_restarts: int = 3
     required: bool = True
+    container: str = ""  # the container process it runs in ("" = a process of its own)
+
+
+@dataclass(frozen=True)
+class ContainerEntry:
+    """A container's own settings: the restart policy of its process, clock sharing."""
+
+    name: str
+    restart: str = "on-failure"
+    max_restarts: int = 3
+    share_clock: bool = True
 
 
 @dataclass(frozen=True)
@@ -62,6 +86,15 @@ class GraphSpec:
     use_sim_time: bool = False
     environment: dict[str, str] = field(default_factory=dict)
     source: Path | None = None
+    containers: dict[str, ContainerEntry] = field(default_factory=dict)
+
+    def container_members(self, container: str) -> tuple[NodeEntry, ...]:
+        return tuple(n for n in self.nodes if n.container == container)
+
+    def without_containers(self) -> GraphSpec:
+        """The same graph with every node its own process."""
+        return replace(self, nodes=tuple(replace(n, container="") for n in self.nodes),
+                       containers={})
 
 
 def _resolve(path_text: Any, where: str, search_dirs: tuple[Path, ...]) -> Path:
@@ -112,12 +145,7 @@ def _node(raw: Any, index: int, search_dirs: tuple[Path, ...]) -> NodeEntry:
     namespace = raw.get("namespace", "") or ""
     if not isinstance(namespace, str) or not _NAMESPACE.fullmatch(namespace):
         raise GraphFileError(f"{where}: invalid namespace {namespace!r}")
-    restart = raw.get("restart", "never")
-    if restart not in RESTART_POLICIES:
-        raise GraphFileError(f"{where}: restart must be one of {list(RESTART_POLICIES)}")
-    max_restarts = raw.get("max_restarts", 3)
-    if not isinstance(max_restarts, int) or isinstance(max_restarts, bool) or max_restarts < 0:
-        raise GraphFileError(f"{where}: max_restarts must be a non-negative integer")
+    restart, max_restarts = _restart_policy(raw, where, "never")
     required = raw.get("required", True)
     if not isinstance(required, bool):
         raise GraphFileError(f"{where}: required must be true or false")
@@ -128,9 +156,48 @@ def _node(raw: Any, index: int, search_dirs: tuple[Path, ...]) -> NodeEntry:
     parameters = _mapping(raw.get("parameters"), where, "parameters")
     if not all(isinstance(k, str) and k for k in parameters):
         raise GraphFileError(f"{where}: parameter names must be strings")
+    container = raw.get("container", "") or ""
+    if not isinstance(container, str) or (container and not _NAME.fullmatch(container)):
+        raise GraphFileError(f"{where}: invalid container name {container!r}")
     return NodeEntry(executable, name, namespace, _files(raw.get("params_files"), where,
                                                          search_dirs),
-                     dict(parameters), dict(remappings), restart, max_restarts, required)
+                     dict(parameters), dict(remappings), restart, max_restarts, required,
+                     container)
+
+
+def _restart_policy(raw: dict, where: str, default: str) -> tuple[str, int]:
+    restart = raw.get("restart", default)
+    if restart not in RESTART_POLICIES:
+        raise GraphFileError(f"{where}: restart must be one of {list(RESTART_POLICIES)}")
+    max_restarts = raw.get("max_restarts", 3)
+    if not isinstance(max_restarts, int) or isinstance(max_restarts, bool) or max_restarts < 0:
+        raise GraphFileError(f"{where}: max_restarts must be a non-negative integer")
+    return restart, max_restarts
+
+
+def _containers(value: Any, nodes: list[NodeEntry]) -> dict[str, ContainerEntry]:
+    """The containers the nodes name, with the settings of the `containers:` mapping."""
+    raw_all = _mapping(value, "containers", "containers")
+    named = {n.container for n in nodes if n.container}
+    for name in raw_all:
+        if name not in named:
+            raise GraphFileError(f"containers: {name!r} has no nodes (give nodes "
+                                 f"'container: {name}')")
+    if named & {n.name for n in nodes}:
+        raise GraphFileError(f"container names must differ from node names: "
+                             f"{sorted(named & {n.name for n in nodes})}")
+    out = {}
+    for name in sorted(named):
+        raw = _mapping(raw_all.get(name), f"containers.{name}", "a container's settings")
+        unknown = set(raw) - _CONTAINER_KEYS
+        if unknown:
+            raise GraphFileError(f"containers.{name}: unknown keys {sorted(map(str, unknown))}")
+        restart, max_restarts = _restart_policy(raw, f"containers.{name}", "on-failure")
+        share_clock = raw.get("share_clock", True)
+        if not isinstance(share_clock, bool):
+            raise GraphFileError(f"containers.{name}: share_clock must be true or false")
+        out[name] = ContainerEntry(name, restart, max_restarts, share_clock)
+    return out
 
 
 def parse_graph(data: Any, search_dirs: tuple[Path, ...], source: Path | None = None
@@ -161,15 +228,14 @@ def parse_graph(data: Any, search_dirs: tuple[Path, ...], source: Path | None = 
     nodes = []
     for index, raw in enumerate(raw_nodes):
         entry = _node(raw, index, search_dirs)
-        nodes.append(NodeEntry(entry.executable, entry.name, entry.namespace,
-                               shared + entry.params_files, entry.parameters, entry.remappings,
-                               entry.restart, entry.max_restarts, entry.required))
+        nodes.append(replace(entry, params_files=shared + entry.params_files))
     full_names = [f"{n.namespace.rstrip('/')}/{n.name}" for n in nodes]
     duplicates = sorted({n for n in full_names if full_names.count(n) > 1})
     if duplicates:
         raise GraphFileError(f"node names must be unique, repeated: {duplicates}")
+    containers = _containers(data.get("containers"), nodes)
     return GraphSpec(name, tuple(nodes), use_sim_time,
-                     {str(k): str(v) for k, v in environment.items()}, source)
+                     {str(k): str(v) for k, v in environment.items()}, source, containers)
 
 
 def load_graph(path: str | Path, config_dir: Path) -> GraphSpec:

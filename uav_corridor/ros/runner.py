@@ -55,9 +55,13 @@ def executor_kind(environ: dict[str, str] | None = None) -> str:
 def executor_kind_for(nodes: Iterable[Node], wanted: str) -> str:
     """`wanted`, unless it is `events` and a node has a guard condition (which the
     EventsExecutor refuses): then `single`."""
-    if wanted == "events" and any(node.guards for node in nodes):
+    if wanted == "events" and any(has_guard_conditions(node) for node in nodes):
         return "single"
     return wanted
+
+
+def has_guard_conditions(node: Node) -> bool:
+    return next(iter(node.guards), None) is not None  # `guards` is a generator
 
 
 def make_executor(kind: str, context: Context | None = None, threads: int = 2) -> Executor:
@@ -100,21 +104,25 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         print(f"{name}: error: invalid ROS arguments: {_one_line(exc)}", file=sys.stderr)
         return 2
     context = rclpy.get_default_context()
+    node = executor = None
     try:
-        node = make_node()
-    except Exception as exc:  # parameter type/range errors, bad config values
-        print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = make_executor(executor_kind_for([node], wanted), context, threads)
-    executor.add_node(node)
-    try:
+        try:
+            node = make_node()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0  # stopped while starting: as clean as a stop while spinning
+        except Exception as exc:  # parameter type/range errors, bad config values
+            print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        executor = make_executor(executor_kind_for([node], wanted), context, threads)
+        executor.add_node(node)
         spin(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
-        node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
