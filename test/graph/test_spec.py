@@ -86,3 +86,38 @@ def test_arbitrary_text_files_fail_cleanly(text: str) -> None:
         return
     with contextlib.suppress(GraphFileError):
         parse_graph(data, DIRS)
+
+
+def test_containers_group_nodes_and_keep_their_settings() -> None:
+    spec = parse_graph({"graph": "g", "nodes": [
+        {"node": "mocap_bridge", "container": "control"},
+        {"node": "radio_bridge", "container": "control", "restart": "on-failure"},
+        {"node": "sim_node"}],
+        "containers": {"control": {"restart": "never", "share_clock": False}}}, DIRS)
+    assert [n.name for n in spec.container_members("control")] == ["mocap_bridge",
+                                                                    "radio_bridge"]
+    assert spec.container_members("control")[1].restart == "on-failure"
+    assert spec.containers["control"].restart == "never"
+    assert not spec.containers["control"].share_clock
+    implicit = parse_graph({"graph": "g", "nodes": [{"node": "sim_node", "container": "c"}]},
+                           DIRS)
+    assert implicit.containers["c"].restart == "on-failure"
+    assert implicit.containers["c"].share_clock
+
+
+@pytest.mark.parametrize("data, match", [
+    ({"graph": "g", "nodes": [{"node": "sim_node", "container": "a b"}]},
+     "invalid container name"),
+    ({"graph": "g", "nodes": [{"node": "sim_node"}], "containers": {"c": {}}}, "has no nodes"),
+    ({"graph": "g", "nodes": [{"node": "sim_node", "container": "c"}],
+      "containers": {"c": {"colour": 1}}}, "unknown keys"),
+    ({"graph": "g", "nodes": [{"node": "sim_node", "container": "c"}],
+      "containers": {"c": {"restart": "often"}}}, "restart must be"),
+    ({"graph": "g", "nodes": [{"node": "sim_node", "container": "c"}],
+      "containers": {"c": {"share_clock": "yes"}}}, "share_clock"),
+    ({"graph": "g", "nodes": [{"node": "sim_node", "container": "sim_node"}]},
+     "differ from node names"),
+])
+def test_invalid_containers_are_rejected_with_a_reason(data: object, match: str) -> None:
+    with pytest.raises(GraphFileError, match=match):
+        parse_graph(data, DIRS)

@@ -356,7 +356,10 @@ def main(argv: list[str] | None = None) -> int:
     except (GraphFileError, ExecutorChoiceError) as exc:
         print(f"container: error: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=[f"container_{spec.name}"])
+    try:
+        rclpy.init(args=[f"container_{spec.name}"])
+    except KeyboardInterrupt:
+        return 0
     context = rclpy.get_default_context()
     container = Container(spec, context, _event_writer(args.events_fd), kind)
     try:
