@@ -1,5 +1,7 @@
-"""`uav-corridor up GRAPH`: start a graph file's nodes, each its own process, until Ctrl-C
-or until a required node dies (reported with its exit code; exit code 1)."""
+"""`uav-corridor up GRAPH`: start a graph file's nodes until Ctrl-C or until a required node
+dies (reported with its exit code; exit code 1). A node is its own process, or runs with
+others in the process of the container its entry names (`container:`); `--no-containers`
+starts every node as its own process."""
 
 from __future__ import annotations
 
@@ -21,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where node logs go (default: out/<graph>-<timestamp>/logs)")
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this many seconds (0 = until Ctrl-C)")
+    parser.add_argument("--no-containers", action="store_true",
+                        help="every node its own process, whatever containers the file names")
 
 
 def resolve_graph_path(text: str) -> Path:
@@ -43,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         spec = load_graph(resolve_graph_path(args.graph), config_dir())
     except GraphFileError as exc:
         raise UsageError(str(exc)) from None
+    if args.no_containers:
+        spec = spec.without_containers()
     log_dir = args.log_dir or Path("out") / f"{spec.name}-{time.strftime('%Y%m%d-%H%M%S')}" / \
         "logs"
     runner = GraphRunner(spec, log_dir)
