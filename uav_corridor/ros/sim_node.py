@@ -58,8 +58,7 @@ class SimNode(Node):
         if self.lockstep is not None:  # for its timing only: the command comes by radio
             self.create_subscription(Joy, lock.command_topic, self._on_command, qos.COMMAND)
         self._stop = threading.Event()
-        self._error = ""
-        self._camera_reported = False
+        self._error, self._camera_reported, self._truth = "", False, None  # newest truth
         self._rtf = (time.monotonic(), 0.0, 0.0)  # (wall, sim, measured factor)
         self._thread = threading.Thread(target=self._run, name="sim-loop", daemon=True)
         self._log_endpoints()
@@ -129,6 +128,7 @@ class SimNode(Node):
     def _publish(self, out: StepOutput) -> None:
         if out.ground_truth is not None:
             self._truth_pub.publish(ground_truth_to_odometry(out.ground_truth))
+            self._truth = out.ground_truth
         for event in out.contacts:
             self._contact_pub.publish(contact_to_point(event))
             what = "crash into" if event.crash else "contact with"
@@ -169,6 +169,8 @@ class SimNode(Node):
                           "lockstep creep steps": str(self.lockstep.creeps),
                           "lockstep timeouts": str(self.lockstep.timeouts),
                           "lockstep engaged": str(self.lockstep.engaged())})
+        if self._truth is not None:  # the demo's status line reads it here, not at 100 Hz
+            extra["position (m)"] = " ".join(f"{v:.3f}" for v in self._truth.position_m)
         extra.update({"sim time (s)": f"{sim_t:.3f}", "real-time factor": f"{rtf:.2f}",
                       "armed": str(state.armed), "failsafe": str(state.failsafe),
                       "radio link": state.source if state.link else "none"})
