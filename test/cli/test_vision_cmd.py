@@ -148,3 +148,33 @@ def test_bench_vision_prints_the_table(capsys) -> None:
     assert float(cells[3]) > 0 and float(cells[5]) > 0       # total and detection medians
     code, _, err = run_cli(["bench", "vision", "--sizes", "big"], capsys)
     assert code == 2 and "--sizes" in err
+
+
+def test_validate_clutter_writes_the_tables_and_reuses_its_cache(tmp_path: Path,
+                                                                   capsys) -> None:
+    argv = ["validate", "--clutter", "3", "--sizes", "160x120", "--seeds", "7,8",
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "out")]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 0 and "validate: cluttered held out (seed 8), 160x120" in err
+    assert "| tuning (seed 7) | 160x120 | 3 |" in out and "| confidence |" in out
+    report = (tmp_path / "out" / "clutter.md").read_text()
+    assert "uav-corridor validate --clutter 3 --sizes 160x120 --seeds 7,8" in report
+    assert "## Wrong answers" in report and "## Why frames were not ok" in report
+    assert (tmp_path / "out" / "clutter_confidence.png").stat().st_size > 5000
+    cached = sorted((tmp_path / "cache").rglob("*.png"))
+    assert len(cached) == 6
+    stamp = [p.stat().st_mtime_ns for p in cached]
+    code, again, _ = run_cli(argv[:-2], capsys)                   # read back, same table
+    assert code == 0 and again.splitlines()[2].split("|")[:10] == out.splitlines()[2].split(
+        "|")[:10]
+    assert [p.stat().st_mtime_ns for p in cached] == stamp
+    code, _, err = run_cli(["validate", "--clutter", "2,2", "--sizes", "160x120"], capsys)
+    assert code == 2 and "one count" in err
+
+
+@pytest.mark.slow
+def test_validate_pybullet_second_renderer(tmp_path: Path, capsys) -> None:
+    code, out, _ = run_cli(["validate", "--pybullet", "3", "--sizes", "320x240", "--out",
+                            str(tmp_path)], capsys)
+    assert code == 0 and "| PyBullet (seed 1) | 320x240 | 3 |" in out
+    assert "rendered by PyBullet" in (tmp_path / "clutter.md").read_text()

@@ -273,6 +273,9 @@ def add_validate_arguments(parser: argparse.ArgumentParser) -> None:
                              "sets (default 1,2)")
     parser.add_argument("--cache", type=Path, metavar="DIR",
                         help="keep --clutter renderings here (PNG) and reuse them")
+    parser.add_argument("--pybullet", type=int, metavar="N",
+                        help="instead: N corridors of the simulator rendered by PyBullet "
+                             "(a second renderer), at each of --sizes")
     parser.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help="estimator parameter, e.g. ransac.iterations=300 (repeatable)")
 
@@ -303,7 +306,7 @@ def run_validate(args: argparse.Namespace) -> int:
         camera = CameraModel.load(args.camera or config_file("camera.yaml"))
     except CameraInfoError as exc:
         raise UsageError(str(exc)) from None
-    if args.clutter is not None:
+    if args.clutter is not None or args.pybullet is not None:
         return _validate_clutter(args, params, camera)
     results = report.run_all(camera, params, args.cases, args.per_point, args.seed,
                              progress=sys.stderr)
@@ -327,7 +330,7 @@ def _validate_clutter(args: argparse.Namespace, params: EstimatorParams,
                       camera: CameraModel) -> int:
     from uav_corridor.vision import report
 
-    counts = _int_list(args.clutter, "--clutter")
+    counts = _int_list(args.clutter or str(args.pybullet), "--clutter")
     seeds = _int_list(args.seeds, "--seeds")
     try:
         sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
@@ -342,6 +345,9 @@ def _validate_clutter(args: argparse.Namespace, params: EstimatorParams,
               for i, s in enumerate(seeds)]
     runs = []
     for size, count in zip(sizes, counts, strict=True):
+        if args.pybullet is not None:
+            runs.append(_pybullet_run(camera.scaled(*size), params, count, seeds[0]))
+            continue
         runs += report.run_cluttered(camera, params, count, labels, [size], args.cache,
                                      progress=sys.stderr)
     print(report.clutter_table(runs))
@@ -349,12 +355,28 @@ def _validate_clutter(args: argparse.Namespace, params: EstimatorParams,
     print(report.confidence_table(runs))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        command = " ".join(["uav-corridor validate --clutter", args.clutter, "--sizes",
-                            args.sizes, "--seeds", args.seeds,
-                            *(f"--set {a}" for a in args.set or [])])
-        path = report.write_clutter(runs, args.out, command)
+        what = f"--clutter {args.clutter}" if args.clutter else f"--pybullet {args.pybullet}"
+        command = " ".join(["uav-corridor validate", what, "--sizes", args.sizes, "--seeds",
+                            args.seeds, *(f"--set {a}" for a in args.set or [])])
+        path = report.write_clutter(runs, args.out, command, None if args.pybullet is None
+                                    else report.PYBULLET_DESCRIPTION)
         print(f"wrote {path} and plots in {args.out}")
     return 0
+
+
+def _pybullet_run(camera: CameraModel, params: EstimatorParams, count: int, seed: int
+                  ) -> Any:
+    from uav_corridor.tools.bench.vision import pybullet_frames
+    from uav_corridor.vision.estimator import CorridorEstimator
+    from uav_corridor.vision.report import ClutterRun
+    from uav_corridor.vision.validation import score_case
+
+    print(f"validate: PyBullet corridors (seed {seed}), {camera.width}x{camera.height} "
+          f"({count} frames)", file=sys.stderr, flush=True)
+    estimator = CorridorEstimator(camera, params)
+    return ClutterRun(f"PyBullet (seed {seed})", (camera.width, camera.height),
+                      [score_case(estimator, case, frame, frame.image)
+                       for case, frame in pybullet_frames(camera, count, seed)])
 
 
 # --- the command-module interface (one module, two commands) ---------------------------------

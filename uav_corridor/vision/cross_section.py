@@ -186,17 +186,22 @@ def _distinct(rank: np.ndarray, distinct: float, fields: tuple, limit: int = MAX
     """The best hypothesis by `rank`, then the best one whose offsets differ from every
     one taken by more than `distinct`, and so on (up to `limit`; -inf ranks never)."""
     index, y_r, z_r, log_aspect, logt, n_lines, chi2, score = fields
-    open_ = np.isfinite(rank)
+    rank = rank.copy()
     kept: list[int] = []
-    while open_.any() and len(kept) < limit:
-        i = int(np.argmax(np.where(open_, rank, -np.inf)))
+    while len(kept) < limit:
+        i = int(np.argmax(rank))
+        if rank[i] == -np.inf:
+            break
         kept.append(i)
-        open_ &= (np.abs(y_r - y_r[i]) > distinct) | (np.abs(z_r - z_r[i]) > distinct)
-    return tuple(Hypothesis(
-        tuple(int(v) for v in index[i]), float(y_r[i]), float(z_r[i]),
-        float(math.exp(log_aspect[i])),
-        float((logt[i, 2] - logt[i, 0]) - (logt[i, 3] - logt[i, 1])) if n_lines[i] == 4
-        else None, float(chi2[i]), float(score[i])) for i in kept)
+        rank[(np.abs(y_r - y_r[i]) <= distinct) & (np.abs(z_r - z_r[i]) <= distinct)] = -np.inf
+    k = np.array(kept, np.intp)
+    lt = logt[k]
+    residual = ((lt[:, 2] - lt[:, 0]) - (lt[:, 3] - lt[:, 1])).tolist()
+    return tuple(Hypothesis(tuple(lines), y, z, math.exp(la), r if n == 4 else None, c, sc)
+                 for lines, y, z, la, r, n, c, sc in zip(
+                     index[k].tolist(), y_r[k].tolist(), z_r[k].tolist(),
+                     log_aspect[k].tolist(), residual, n_lines[k].tolist(), chi2[k].tolist(),
+                     score[k].tolist(), strict=True))
 
 
 def _logsumexp(x: np.ndarray) -> float:
@@ -262,9 +267,11 @@ def _solve3(n: np.ndarray, r: np.ndarray) -> np.ndarray:
     det = a * a11 + b * a12 + c * a13
     inv = np.where(np.abs(det) > 1e-12, 1.0 / np.where(det == 0, 1.0, det), np.nan)
     r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
-    return np.column_stack(((a11 * r0 + a12 * r1 + a13 * r2) * inv,
-                            (a12 * r0 + a22 * r1 + a23 * r2) * inv,
-                            (a13 * r0 + a23 * r1 + a33 * r2) * inv))
+    out = np.empty((len(n), 3))
+    out[:, 0] = (a11 * r0 + a12 * r1 + a13 * r2) * inv
+    out[:, 1] = (a12 * r0 + a22 * r1 + a23 * r2) * inv
+    out[:, 2] = (a13 * r0 + a23 * r1 + a33 * r2) * inv
+    return out
 
 
 def _aspect_row(theta: np.ndarray, log_aspect: float) -> tuple[np.ndarray, np.ndarray]:

@@ -222,18 +222,19 @@ def clutter_table(runs: Sequence[ClutterRun]) -> str:
 
 
 def confidence_table(runs: Sequence[ClutterRun]) -> str:
-    """Per confidence bin (all sets together): frames estimated (ok or not: the confidence
-    of the chosen cross-section), the share with an error above WRONG_OFFSET and the median
-    of max(|y_r err.|, |z_r err.|)."""
+    """Per confidence bin (all sets together): frames with a cross-section hypothesis (ok
+    or not), the share reported ok, the share whose best hypothesis is off by more than
+    WRONG_OFFSET, and the median of its max(|y_r err.|, |z_r err.|)."""
     pooled = [r for run in runs for r in run.results if math.isfinite(r.confidence)]
-    lines = [f"| confidence | frames | ok | error > {WRONG_OFFSET:.1f} | max abs error median |",
+    lines = [f"| confidence | frames | ok | best hypothesis off by > {WRONG_OFFSET:.1f} | "
+             "its max abs error, median |",
              "| --- | --- | --- | --- | --- |"]
     for lo, hi in itertools.pairwise(CONFIDENCE_BINS):
         group = [r for r in pooled if lo <= r.confidence < hi or (hi == 1.0 and
                                                                  r.confidence == 1.0)]
         if not group:
             continue
-        err = np.array([max(abs(r.y_error), abs(r.z_error)) for r in group])
+        err = np.array([r.hypothesis_error for r in group])
         finite = err[np.isfinite(err)]
         lines.append(f"| {lo:.2f} - {hi:.2f} | {len(group)} | "
                      f"{100 * np.mean([r.ok for r in group]):.0f}% | "
@@ -267,18 +268,29 @@ def reasons_table(runs: Sequence[ClutterRun]) -> str:
     return "\n".join(lines)
 
 
-def write_clutter(runs: Sequence[ClutterRun], out: Path, command: str) -> Path:
-    """clutter.md and clutter_confidence.png, clutter_errors.png in `out`."""
+CLUTTER_DESCRIPTION = (
+    "Each frame a corridor of its own: half-width 0.9-1.6 m, half-height 1.1-1.5 m, doors "
+    "(some open, some with the leaf in the corridor), baseboards, cornices, handrails, "
+    "wainscots, posters, cable trays, tiled / checkered / plain floors with border stripes, "
+    "light strips or lamps, shadows; offsets to +-0.8, yaw +-15 deg, pitch and roll +-10 "
+    "deg; blur 0.3-1.4 px, noise 1-10 grey levels, JPEG 40-95.")
+PYBULLET_DESCRIPTION = (
+    "Corridors of the team's simulator rendered by PyBullet (tools/bench/vision.py "
+    "`pybullet_frames`): half-width 0.9-1.6 m, half-height 1.1-1.5 m, doors, baseboards, "
+    "tiles and lights varied; offsets to +-0.7, yaw +-15 deg, pitch and roll +-10 deg, "
+    "moderate noise.")
+
+
+def write_clutter(runs: Sequence[ClutterRun], out: Path, command: str,
+                  description: str | None = None) -> Path:
+    """clutter.md and clutter_confidence.png, clutter_errors.png in `out` (`description`
+    replaces that of the cluttered set)."""
     plot_clutter(runs, out / "clutter_confidence.png", out / "clutter_errors.png")
+    intro = description or CLUTTER_DESCRIPTION
     parts = ["# Corridor vision: cluttered corridors (issue 14)\n",
-             f"Made by `{command}`. Each frame a corridor of its own: half-width "
-             "0.9-1.6 m, half-height 1.1-1.5 m, doors (some open, some with the leaf in the "
-             "corridor), baseboards, cornices, handrails, wainscots, posters, cable trays, "
-             "tiled / checkered / plain floors with border stripes, light strips or lamps, "
-             "shadows; offsets to +-0.8, yaw +-15 deg, pitch and roll +-10 deg; blur "
-             "0.3-1.4 px, noise 1-10 grey levels, JPEG 40-95. Errors over the frames "
-             f"reported ok; *wrong* = ok with an error above {WRONG_OFFSET}, over all "
-             "frames.\n", clutter_table(runs), "",
+             f"Made by `{command}`. {intro} Errors over the frames reported ok; *wrong* = ok "
+             f"with an error above {WRONG_OFFSET}, over all frames.\n", clutter_table(runs),
+             "",
              "## Confidence against error (all sets)\n", confidence_table(runs), "",
              "![confidence](clutter_confidence.png)\n", "![errors](clutter_errors.png)\n",
              "## Why frames were not ok\n", reasons_table(runs), "",
@@ -296,15 +308,15 @@ def plot_clutter(runs: Sequence[ClutterRun], confidence_png: Path, errors_png: P
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for run in runs:
-        pts = [(r.confidence, max(abs(r.y_error), abs(r.z_error))) for r in run.results
-               if math.isfinite(r.confidence) and math.isfinite(r.y_error)]
+        pts = [(r.confidence, r.hypothesis_error) for r in run.results
+               if math.isfinite(r.confidence) and math.isfinite(r.hypothesis_error)]
         if pts:
             c, e = np.array(pts).T
             ax.scatter(c, e, s=10, alpha=0.6, label=f"{run.label} {run.size[0]}x{run.size[1]}")
     ax.axhline(WRONG_OFFSET, color="r", lw=1, ls="--", label=f"wrong (> {WRONG_OFFSET})")
     ax.set_yscale("log")
-    ax.set_xlabel("confidence of the chosen cross-section")
-    ax.set_ylabel("max(|y_r err.|, |z_r err.|)")
+    ax.set_xlabel("confidence of the best cross-section")
+    ax.set_ylabel("its max(|y_r err.|, |z_r err.|)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -391,10 +391,11 @@ class CorridorResult:
     inliers: tuple[int, int, int]
     residuals_rad: tuple[float, float, float]
     timings_ms: dict[str, float]
-    #: confidence in the chosen cross-section, the logistic of `margin` (1: no different
-    #: hypothesis; 0.5: a different one scores as well); None when there is no pose
+    #: posterior probability of the chosen cross-section against every different one and
+    #: against "too few corners among the lines" (docs/vision.md); also set on a frame that
+    #: was ambiguous (below cross_section.min_confidence); None without any hypothesis
     confidence: float | None = None
-    #: score of the chosen cross-section minus that of the best clearly different one
+    #: the log odds of that (logit of `confidence`)
     margin: float | None = None
     #: height / width the chosen edges imply (None with fewer than three edges)
     aspect: float | None = None

@@ -79,6 +79,9 @@ class CaseResult:
     z_error: float
     ms: float
     confidence: float = math.nan  # the estimate's confidence (nan when none)
+    #: max(|y_r err.|, |z_r err.|) of the best hypothesis, also when it was not confident
+    #: enough to be ok (nan without one)
+    hypothesis_error: float = math.nan
 
     @property
     def wrong(self) -> bool:
@@ -261,8 +264,12 @@ def score_case(estimator: CorridorEstimator, case: Case, frame, image: np.ndarra
         vp = math.dist(result.vanishing_point, frame.vanishing_point)
     y_err = result.lateral - frame.lateral if result.lateral is not None else math.nan
     z_err = result.vertical - frame.vertical if result.vertical is not None else math.nan
+    best = result.hypotheses[0] if result.hypotheses else None
+    hyp_err = max(abs(best[0] - frame.lateral), abs(best[1] - frame.vertical)) \
+        if best is not None else math.nan
     return CaseResult(case, result.ok, result.reason, rot, vp, y_err, z_err, ms,
-                      math.nan if result.confidence is None else float(result.confidence))
+                      math.nan if result.confidence is None else float(result.confidence),
+                      hyp_err)
 
 
 def run_cases(camera: CameraModel, cases: Iterable[Case], params: EstimatorParams | None = None,

@@ -23,8 +23,9 @@ from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 from uav_corridor.vision.estimator import CorridorEstimator
 from uav_corridor.vision.segments import to_gray
-from uav_corridor.vision.synthetic import render_corridor
+from uav_corridor.vision.synthetic import NOISE_LEVELS, SyntheticFrame, render_corridor
 from uav_corridor.vision.types import EstimatorParams, SegmentParams
+from uav_corridor.vision.validation import Case
 
 STAGES = ("detect", "classify", "vanishing_points", "principal_lines", "pose")
 #: the camera of config/camera.yaml at 320x240: 77 deg horizontal field of view
@@ -81,6 +82,59 @@ def clutter_frames(size: tuple[int, int], count: int = 24) -> tuple[CameraModel,
 
     camera = CameraModel.from_fov(size[0], size[1], HFOV_RAD)
     return camera, [render_case(camera, case).image for case in cluttered_cases(count, 1)]
+
+
+def pybullet_frames(camera: CameraModel, count: int, seed: int = 0
+                    ) -> list[tuple[Case, SyntheticFrame]]:
+    """Corridors of the team's simulator, rendered by PyBullet (sim.world, sim.camera: another
+    renderer and another scene than vision.synthetic) with their truth: random sizes in the
+    issue-14 ranges, door spacing / size, baseboards, tiles and lights varied, offsets to
+    +-0.7, yaw +-15 deg, pitch and roll +-10 deg, moderate noise. One PyBullet client per
+    corridor (a few per call)."""
+    from uav_corridor.common.corridor import CorridorGeometry
+    from uav_corridor.sim.camera import Renderer, view_matrix
+    from uav_corridor.sim.world import DecorConfig, RoomConfig, build_world_spec
+    from uav_corridor.vision.synthetic import CorridorScene, degrade, rotation_from_attitude
+
+    rng = np.random.default_rng(seed + 7 * 2**20)
+    out: list[tuple[Case, SyntheticFrame]] = []
+    per_world = 8
+    for start in range(0, count, per_world):
+        half_w, half_h = rng.uniform(0.9, 1.6), rng.uniform(1.1, 1.5)
+        corridor = CorridorGeometry(origin_m=(4.0, 0.0, half_h), length_m=20.0,
+                                    width_m=2 * half_w, height_m=2 * half_h)
+        decor = DecorConfig(tile_size_m=float(rng.choice([0.0, 0.3, 0.5, 0.6])),
+                            door_spacing_m=float(rng.uniform(2.0, 6.0)),
+                            door_width_m=float(rng.uniform(0.8, 1.2)),
+                            door_height_m=float(rng.uniform(1.9, 2.2)),
+                            light_spacing_m=float(rng.choice([0.0, 2.0, 3.0])),
+                            baseboard_height_m=float(rng.choice([0.0, 0.08, 0.12])))
+        room = RoomConfig(max_m=(4.0, 4.0, max(4.0, 2 * half_h + 0.5)))
+        renderer = Renderer(build_world_spec(corridor, room, decor), camera)
+        scene = CorridorScene(width_m=2 * half_w, height_m=2 * half_h, length_m=20.0)
+        try:
+            for i in range(start, min(count, start + per_world)):
+                y, z = rng.uniform(-0.7, 0.7, 2)
+                roll, pitch = rng.uniform(-1.0, 1.0, 2) * math.radians(10)
+                yaw = rng.uniform(-1.0, 1.0) * math.radians(15)
+                x_m = float(rng.uniform(0.5, 4.0))
+                rotation = rotation_from_attitude(roll, pitch, yaw)
+                position = np.array([x_m, y * half_w, z * half_h])
+                world_from_optical = corridor.world_from_corridor() @ rotation.T
+                image = renderer.render_view(view_matrix(world_from_optical,
+                                                         corridor.to_world(position)))
+                image = degrade(image, NOISE_LEVELS["moderate"], seed=i)
+                ahead = rotation[:, 0]
+                vp = (float(camera.fx * ahead[0] / ahead[2] + camera.cx),
+                      float(camera.fy * ahead[1] / ahead[2] + camera.cy))
+                case = Case(float(y), float(z), float(roll), float(pitch), float(yaw),
+                            "moderate", i)
+                out.append((case, SyntheticFrame(image, camera, rotation, vp, float(y),
+                                                 float(z), position[1], position[2],
+                                                 scene)))
+        finally:
+            renderer.close()
+    return out
 
 
 def yud_frames(size: tuple[int, int]) -> tuple[CameraModel, list] | None:
