@@ -187,3 +187,21 @@ def test_a_node_process_stops_cleanly_on_a_signal(node_process: Callable[..., An
     proc.proc.send_signal(sig)
     assert proc.proc.wait(30) == 0, proc.output()
     assert "Traceback" not in proc.output()
+
+
+def test_fast_timers_report_their_wall_clock_jitter(spun: Spun) -> None:
+    from uav_corridor.ros.diagnostics import DiagnosticsPublisher
+    from uav_corridor.ros.timing import instrument_timers, jitter_key
+
+    node = spun.node("timed")
+    node.diagnostics = DiagnosticsPublisher(node)  # 1 s timer: not fast, not measured
+    ticks: list[float] = []
+    node.create_timer(0.005, lambda: ticks.append(time.monotonic()))
+    assert instrument_timers(node) == 1
+    assert instrument_timers(node) == 0  # once only
+    assert spun.until(lambda: len(ticks) >= 50)
+    window = node.diagnostics.health.windows[jitter_key(0.005)]
+    assert len(window) == len(ticks) - 1  # every call after the first, the callback ran too
+    report = node.diagnostics.report().values
+    assert float(report["timer 5 ms wall jitter_ms p50"]) >= 0.0
+    assert "timer 5 ms wall jitter_ms p99" in report

@@ -53,6 +53,7 @@ from uav_corridor.ros.runner import (
     has_guard_conditions,
     make_executor,
 )
+from uav_corridor.ros.timing import instrument_timers
 from uav_corridor.util.health import Level
 
 #: exit codes reported for a node: bad construction (as run_node), an exception in a callback
@@ -138,6 +139,7 @@ class Container:
             member.last_error = _one_line(exc)
             self._ended(member, CONSTRUCTION_FAILED, member.last_error)
             return False
+        instrument_timers(member.node)
         self._emit("started", spec.name, detail=f"in container {self.spec.name} "
                                                 f"(pid {os.getpid()})")
         return True

@@ -31,6 +31,8 @@ from rclpy.executors import (
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
+from uav_corridor.ros.timing import instrument_timers
+
 #: environment variable choosing the executor: one of EXECUTORS
 EXECUTOR_ENV = "UAV_CORRIDOR_EXECUTOR"
 EXECUTORS = ("events", "single", "multi")
@@ -113,6 +115,7 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
         except Exception as exc:  # parameter type/range errors, bad config values
             print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
             return 2
+        instrument_timers(node)
         executor = make_executor(executor_kind_for([node], wanted), context, threads)
         executor.add_node(node)
         spin(executor, context)
