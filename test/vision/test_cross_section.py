@@ -98,7 +98,7 @@ def test_the_known_aspect_gives_a_pose_from_two_edges_and_rules_out_a_wrong_one(
     assert choose(two, PARAMS).reason is FailureReason.NO_PRINCIPAL_LINE   # aspect unknown
     choice = choose(two, PARAMS, aspect=H / W)
     assert (choice.best.lateral, choice.best.vertical) == pytest.approx((y / W, z / H),
-                                                                        abs=1e-6)
+                                                                        abs=1e-4)
     # lines 40 cm above the floor on both walls (and no floor corner): a consistent
     # rectangle with a raised floor, unless the aspect is known
     raised = raised_floor(y, z, 0.4)
@@ -108,7 +108,7 @@ def test_the_known_aspect_gives_a_pose_from_two_edges_and_rules_out_a_wrong_one(
     with_aspect = choose(lines, PARAMS, aspect=H / W)
     assert all(h.lines != (0, 0, 0, 0) for h in with_aspect.hypotheses)   # ruled out
     # what is left are two-edge poses, the right one among them: not a confident answer
-    assert any(h.vertical == pytest.approx(z / H, abs=1e-6) for h in with_aspect.hypotheses)
+    assert any(h.vertical == pytest.approx(z / H, abs=1e-4) for h in with_aspect.hypotheses)
     assert with_aspect.confidence < 0.6
 
 

@@ -212,11 +212,15 @@ def _logsumexp(x: np.ndarray) -> float:
     return top + math.log(float(np.exp(finite - top).sum()))
 
 
+_LOG2 = math.log(2.0)
+
+
 def _logcosh(x: np.ndarray) -> np.ndarray:
-    a = np.abs(x)
-    return a + np.log1p(np.exp(-2.0 * a)) - math.log(2.0)
+    with np.errstate(invalid="ignore"):     # NaN from a degenerate hypothesis stays NaN
+        return np.logaddexp(x, -x) - _LOG2
 
 
+_SIGNS = np.array([-1.0, 1.0])
 #: the design rows' outer products, flattened (4, 9)
 _OUTER = np.einsum("qi,qj->qij", _ROWS, _ROWS).reshape(_NQ, 9)
 
@@ -244,7 +248,7 @@ def _solve(angle: np.ndarray, present: np.ndarray, sigma_rad: float,
     else:
         theta = np.zeros((len(angle), 3))
         theta[:, 0] = log_aspect
-        for _ in range(3):          # Gauss-Newton on the aspect's log cosh terms
+        for _ in range(2):          # Gauss-Newton on the aspect's log cosh terms
             g, f = _aspect_row(theta, log_aspect)
             n = normal + w_aspect * (g[:, :, None] * g[:, None, :]).reshape(-1, 9)
             r = rhs + w_aspect * g * ((g * theta).sum(axis=1) - f)[:, None]
@@ -277,9 +281,11 @@ def _solve3(n: np.ndarray, r: np.ndarray) -> np.ndarray:
 def _aspect_row(theta: np.ndarray, log_aspect: float) -> tuple[np.ndarray, np.ndarray]:
     """The known-aspect observation f(theta) = implied log aspect - known one, and its
     gradient (C, 3)."""
-    f = theta[:, 0] + _logcosh(0.5 * theta[:, 2]) - _logcosh(0.5 * theta[:, 1]) - log_aspect
-    g = np.column_stack((np.ones(len(theta)), -0.5 * np.tanh(0.5 * theta[:, 1]),
-                         0.5 * np.tanh(0.5 * theta[:, 2])))
+    half = 0.5 * theta[:, 1:]
+    f = theta[:, 0] + _logcosh(half[:, 1]) - _logcosh(half[:, 0]) - log_aspect
+    g = np.empty_like(theta)
+    g[:, 0] = 1.0
+    g[:, 1:] = 0.5 * np.tanh(half) * _SIGNS
     return g, f
 
 
