@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger
 from uav_corridor.ros.runner import (
     EXECUTOR_ENV,
     ExecutorChoiceError,
+    events_incompatibility,
     executor_kind,
     executor_kind_for,
     make_executor,
@@ -149,16 +150,22 @@ def test_a_wakeup_before_spinning_is_not_lost(spun: Spun) -> None:
     assert spun.until(lambda: runs == [1], 10.0)
 
 
-def test_guard_conditions_fall_back_to_the_single_threaded_executor(ros_context: Any) -> None:
-    plain, guarded = Node("plain", context=ros_context), Node("guarded", context=ros_context)
+def test_what_the_events_executor_cannot_run_falls_back_to_single(ros_context: Any) -> None:
+    plain, guarded, info = (Node(n, context=ros_context) for n in ("plain", "guarded", "info"))
     guarded.create_guard_condition(lambda: None)
+    plain.create_subscription(Clock, "/clock", lambda _msg: None, 1)
+    info.create_subscription(Clock, "/clock", lambda _msg, _info: None, 1)
     try:
+        assert events_incompatibility(plain) == ""
+        assert "guard condition" in events_incompatibility(guarded)
+        assert "takes the MessageInfo" in events_incompatibility(info)
         assert executor_kind_for([plain], "events") == "events"
         assert executor_kind_for([plain, guarded], "events") == "single"
+        assert executor_kind_for([plain, info], "events") == "single"
         assert executor_kind_for([guarded], "multi") == "multi"
     finally:
-        plain.destroy_node()
-        guarded.destroy_node()
+        for node in (plain, guarded, info):
+            node.destroy_node()
 
 
 def test_spin_returns_when_the_context_shuts_down(ros_context: Any) -> None:

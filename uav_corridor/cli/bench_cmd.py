@@ -24,6 +24,9 @@ BENCHES: dict[str, tuple[str, str]] = {
                "corridor vision per frame vs line detection alone (320x240, 640x480)"),
     "fuzz": ("uav_corridor.tools.bench.fuzz",
              "every parser of outside data under N fuzz cases: counts, failures, slowest"),
+    "station": ("uav_corridor.tools.bench.station",
+                "the demo graph flown per process / EventsExecutor / composed: CPU per node, "
+                "Vicon -> radio latency, controller jitter, camera rate, failsafes"),
     "soak": ("uav_corridor.tools.flights.soak",
              "10 min (sim) of corridor passes: memory growth, queues, rates, bag complete"),
 }

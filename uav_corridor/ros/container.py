@@ -50,7 +50,7 @@ from uav_corridor.ros.runner import (
     ExecutorChoiceError,
     executor_kind,
     executor_kind_for,
-    has_guard_conditions,
+    events_incompatibility,
     make_executor,
 )
 from uav_corridor.ros.timing import instrument_timers
@@ -107,17 +107,21 @@ class Container:
 
     # --- loading -----------------------------------------------------------------------------
     def start(self) -> None:
+        self.node = Node(self.spec.name, context=self.context, use_global_arguments=False)
+        self.diagnostics = DiagnosticsPublisher(self.node, status=self._status)
         for member in self.members.values():
             self._construct(member)
         sim_time = any(self._uses_sim_time(m.node) for m in self.members.values() if m.node)
-        overrides = [Parameter("use_sim_time", value=sim_time and self.spec.share_clock)]
-        self.node = Node(self.spec.name, context=self.context, parameter_overrides=overrides,
-                         use_global_arguments=False)
-        self.diagnostics = DiagnosticsPublisher(self.node, status=self._status)
-        if sim_time and self.spec.share_clock:
-            self.time_source = self.node._time_source  # subscribes /clock for everyone
+        if sim_time and self.spec.share_clock:  # its TimeSource subscribes /clock for all
+            self.node.set_parameters([Parameter("use_sim_time", value=True)])
+            self.time_source = self.node._time_source
         live = [m.node for m in self.members.values() if m.node is not None]
         self.executor_kind = executor_kind_for([*live, self.node], self._wanted)
+        if self.executor_kind != self._wanted:
+            self.node.get_logger().warning(
+                f"{self._wanted} executor asked for, {self.executor_kind} used: " + "; ".join(
+                    f"{n.get_name()}: {events_incompatibility(n)}" for n in live
+                    if events_incompatibility(n)))
         self.executor = make_executor(self.executor_kind, self.context)
         self.executor.add_node(self.node)
         for member in self.members.values():
@@ -152,10 +156,11 @@ class Container:
         """Add a constructed member to the executor (and to the shared clock)."""
         node = member.node
         assert node is not None and self.executor is not None
-        if self.executor_kind == "events" and has_guard_conditions(node):
+        why = events_incompatibility(node) if self.executor_kind == "events" else ""
+        if why:  # a restarted node that changed its ways: this executor cannot run it
             self._destroy(member)
-            self._ended(member, CONSTRUCTION_FAILED, "it has a guard condition, which the "
-                        "EventsExecutor refuses (run it alone or with executor single)")
+            self._ended(member, CONSTRUCTION_FAILED, f"{why}, which the EventsExecutor "
+                        "cannot run (run it alone, or UAV_CORRIDOR_EXECUTOR=single)")
             return
         if self.time_source is not None and self._uses_sim_time(node):
             node._time_source.detach_node()  # its own /clock subscription goes

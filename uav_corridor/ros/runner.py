@@ -9,9 +9,10 @@ executors instead (the graph file's `executor:` key sets it per process).
 Two behaviours of the installed EventsExecutor (rclpy 7.1, Jazzy) shape `spin`:
 - `spin()` and `spin_once()` without a timeout busy-wait (a core at 80 % with nothing to
   do), so the loop here calls `spin_once(timeout_sec=...)`, which sleeps;
-- it refuses guard conditions ("Guard conditions not supported"), so a node that has one
-  runs on `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way
-  for a node's own threads to wake any executor.
+- it refuses guard conditions ("Guard conditions not supported") and fails on every message
+  of a subscription whose callback takes the MessageInfo, so a node that has either runs on
+  `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way for a
+  node's own threads to wake any executor.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from rclpy.executors import (
 )
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from uav_corridor.ros.timing import instrument_timers
 
@@ -55,15 +57,23 @@ def executor_kind(environ: dict[str, str] | None = None) -> str:
 
 
 def executor_kind_for(nodes: Iterable[Node], wanted: str) -> str:
-    """`wanted`, unless it is `events` and a node has a guard condition (which the
-    EventsExecutor refuses): then `single`."""
-    if wanted == "events" and any(has_guard_conditions(node) for node in nodes):
+    """`wanted`, unless it is `events` and a node needs what the installed EventsExecutor
+    cannot do (`events_incompatibility`): then `single`."""
+    if wanted == "events" and any(events_incompatibility(node) for node in nodes):
         return "single"
     return wanted
 
 
-def has_guard_conditions(node: Node) -> bool:
-    return next(iter(node.guards), None) is not None  # `guards` is a generator
+def events_incompatibility(node: Node) -> str:
+    """Why the node cannot run on the installed EventsExecutor ("" if it can): it refuses
+    guard conditions, and a subscription whose callback takes the MessageInfo makes it
+    raise `SystemError: null argument to internal routine` on every message."""
+    if next(iter(node.guards), None) is not None:  # `guards` is a generator
+        return "it has a guard condition"
+    for sub in node.subscriptions:
+        if sub._callback_type is Subscription.CallbackType.WithMessageInfo:
+            return f"its subscription to {sub.topic_name} takes the MessageInfo"
+    return ""
 
 
 def make_executor(kind: str, context: Context | None = None, threads: int = 2) -> Executor:
@@ -116,7 +126,11 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
             print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
             return 2
         instrument_timers(node)
-        executor = make_executor(executor_kind_for([node], wanted), context, threads)
+        kind = executor_kind_for([node], wanted)
+        if kind != wanted:
+            node.get_logger().info(f"{kind} executor, not {wanted}: "
+                                   f"{events_incompatibility(node)}")
+        executor = make_executor(kind, context, threads)
         executor.add_node(node)
         spin(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):

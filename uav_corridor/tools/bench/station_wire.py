@@ -1,0 +1,159 @@
+"""Vicon datagram in -> radio frame out, timed on the wire (`uav-corridor bench station`).
+
+Two timing proxies (`faults.udp_proxy.UdpFaultLink`, no faults) in a process of their own
+sit on the graph's wires: the sim's Vicon stream -> mocap_bridge, and radio_bridge's MAVLink
+-> the sim (the vehicle's replies go back through it). Each records the arrival time
+(CLOCK_MONOTONIC) of every datagram it forwards: the Vicon frame number, the MAVLink bytes.
+After the flight `latencies_ms` matches them: a SET_ATTITUDE_TARGET's thrust is found among
+the recorded commands (/cmd/attitude_thrust in the bag, in order), whose stamp is the
+odometry's, which is the pose's, which is Vicon frame n's time (`stamp_mode: frame_number`,
+n = stamp x rate); the latency of frame n is the first radio frame carrying a command
+computed from it, less the datagram's arrival. It includes the proxies' own forwarding hop
+(tens of microseconds). DSM2 frames leave on the radio's own 11 ms timer and carry no
+stamp, so only MAVLink is timed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import multiprocessing.connection
+import struct
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: a thrust in a frame equals the command's to float32 precision (slew limits aside)
+THRUST_TOLERANCE = 2e-7
+#: commands searched ahead of the last match (commands the rate limit skipped, failsafes)
+MATCH_WINDOW = 40
+
+
+@dataclass(frozen=True)
+class WireRecord:
+    vicon: list[tuple[float, int]]  # (arrival monotonic s, frame number)
+    radio: list[tuple[float, bytes]]  # (arrival monotonic s, MAVLink datagram)
+
+
+def _serve(conn: multiprocessing.connection.Connection, vicon_target: int,
+           mavlink_target: int) -> None:
+    from uav_corridor.faults.udp_proxy import LinkConfig, UdpFaultLink
+
+    vicon: list[tuple[float, int]] = []
+    radio: list[tuple[float, bytes]] = []
+
+    def vicon_tap(data: bytes) -> None:
+        if len(data) >= 4:
+            vicon.append((time.monotonic(), struct.unpack_from("<I", data)[0]))
+
+    links = [UdpFaultLink(LinkConfig("vicon", vicon_target), tap=vicon_tap).start(),
+             UdpFaultLink(LinkConfig("mavlink", mavlink_target),
+                          tap=lambda data: radio.append((time.monotonic(), data))).start()]
+    conn.send([link.port for link in links])
+    conn.recv()  # "stop"
+    for link in links:
+        link.close()
+    conn.send(WireRecord(vicon, radio))
+
+
+class WireProbe:
+    """The two timing proxies; `ports` are where the sim's Vicon and radio_bridge's MAVLink
+    must be sent instead of their targets."""
+
+    def __init__(self, vicon_target_port: int, mavlink_target_port: int) -> None:
+        context = multiprocessing.get_context("spawn")  # never fork a process running rclpy
+        self._conn, child = context.Pipe()
+        self._proc = context.Process(target=_serve, args=(child, vicon_target_port,
+                                                          mavlink_target_port),
+                                     name="station-wire", daemon=True)
+        self._proc.start()
+        if not self._conn.poll(30.0):
+            self._proc.kill()
+            raise RuntimeError("the wire probe did not start")
+        self.vicon_port, self.mavlink_port = self._conn.recv()
+
+    def stop(self) -> WireRecord:
+        try:
+            self._conn.send("stop")
+            if not self._conn.poll(30.0):
+                raise RuntimeError("the wire probe did not answer")
+            return self._conn.recv()
+        finally:
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+
+
+def radio_thrusts(radio: Iterable[tuple[float, bytes]]) -> list[tuple[float, float]]:
+    """(arrival s, thrust) of every SET_ATTITUDE_TARGET in the MAVLink datagrams."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    parser = mavlink.MAVLink(None)
+    out = []
+    for t, data in radio:
+        try:
+            messages = parser.parse_buffer(data) or []
+        except mavlink.MAVError:
+            continue
+        out += [(t, float(m.thrust)) for m in messages if m.get_type() == "SET_ATTITUDE_TARGET"]
+    return out
+
+
+def bag_commands(bag: Path) -> list[tuple[float, float]]:
+    """(stamp s, thrust) of every /cmd/attitude_thrust in the bag, in recorded order."""
+    from uav_corridor.bag.reader import read_messages
+    from uav_corridor.ros import topics
+    from uav_corridor.ros.conversions.stamps import stamp_to_s
+
+    return [(stamp_to_s(msg.header.stamp), float(msg.axes[3]))
+            for _topic, msg, _t in read_messages(bag, ["/" + topics.COMMAND])
+            if len(msg.axes) >= 4]
+
+
+def latencies_ms(record: WireRecord, commands: Sequence[tuple[float, float]],
+                 window_s: tuple[float, float] = (-np.inf, np.inf),
+                 frame_rate_hz: float = 100.0) -> tuple[np.ndarray, dict[str, int]]:
+    """Per Vicon frame arriving within `window_s` (monotonic): the first radio frame
+    carrying a command computed from it, less the datagram's arrival [ms]; and counts.
+
+    Radio frames and commands are in the same order (one publisher, a reliable topic; the
+    radio skips some by its rate limit), so each frame is looked for among the next
+    MATCH_WINDOW commands; a thrust that more than one of them has (the idle thrust on the
+    ground) is ambiguous and skipped.
+    """
+    arrivals: dict[int, float] = {}
+    for t, n in record.vicon:
+        if window_s[0] <= t <= window_s[1]:
+            arrivals.setdefault(n, t)
+    first_out: dict[int, float] = {}
+    counts = {"vicon frames": len(arrivals), "radio frames": 0, "unmatched": 0,
+              "ambiguous": 0}
+    thrusts = np.array([c[1] for c in commands], dtype=np.float64)
+    j = 0
+    for t, thrust in radio_thrusts(record.radio):
+        counts["radio frames"] += 1
+        hits = np.flatnonzero(np.abs(thrusts[j:j + MATCH_WINDOW] - thrust) <= THRUST_TOLERANCE)
+        if len(hits) != 1:
+            counts["unmatched" if not len(hits) else "ambiguous"] += 1
+            if len(hits):
+                j += hits[0] + 1
+            continue
+        j += hits[0] + 1
+        stamp = commands[j - 1][0] * frame_rate_hz
+        n = round(stamp)
+        if abs(stamp - n) < 1e-6 and n in arrivals:
+            first_out.setdefault(n, t)
+    lat = np.array([(first_out[n] - arrivals[n]) * 1e3 for n in sorted(first_out)
+                    if first_out[n] >= arrivals[n]])
+    counts["frames timed"] = len(lat)
+    return lat, counts
+
+
+def summary(lat: np.ndarray) -> dict[str, Any]:
+    if not len(lat):
+        return {"p50_ms": float("nan"), "p99_ms": float("nan"), "n": 0}
+    p50, p99 = np.percentile(lat, [50, 99])
+    return {"p50_ms": float(p50), "p99_ms": float(p99), "n": len(lat)}
