@@ -155,8 +155,8 @@ def test_validate_clutter_writes_the_tables_and_reuses_its_cache(tmp_path: Path,
     argv = ["validate", "--clutter", "3", "--sizes", "160x120", "--seeds", "7,8",
             "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "out")]
     code, out, err = run_cli(argv, capsys)
-    assert code == 0 and "validate: cluttered held out (seed 8), 160x120" in err
-    assert "| tuning (seed 7) | 160x120 | 3 |" in out and "| confidence |" in out
+    assert code == 0 and "validate: cluttered seed 8 (held out), 160x120" in err
+    assert "| seed 7 (held out) | 160x120 | 3 |" in out and "| confidence |" in out
     report = (tmp_path / "out" / "clutter.md").read_text()
     assert "uav-corridor validate --clutter 3 --sizes 160x120 --seeds 7,8" in report
     assert "## Wrong answers" in report and "## Why frames were not ok" in report

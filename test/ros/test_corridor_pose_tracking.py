@@ -1,10 +1,11 @@
 """corridor_pose_node's temporal gate (issue 14): a door passes the camera, z_r does not jump.
 
 The sequence: a cluttered corridor (vision.clutter, seed 6: 2 m x 2.5 m, a door on the right
-wall at x = 4.1 m), the camera at y_r = 0.3, z_r = 0.5 moving from x = 0.5 m to 6.25 m in
-0.25 m steps at 15 Hz. Stage 1 (the library's estimate_rotation, as vanishing_point_node
-would) is published frame by frame to the node under test. Beside the door one frame alone
-picks a door edge for a corner and is 0.3 off in z_r; the gated node holds the track.
+wall at x = 4.1-5.0 m), the camera high and to the right (y_r = -0.3, z_r = 0.8: the door tops
+are below it, in the floor quadrants) moving from x = 0.5 m to 6.25 m in 0.25 m steps at
+15 Hz, past the door. Stage 1 (the library's estimate_rotation, as vanishing_point_node
+would) is published frame by frame to the node under test. Frames alone: one is 0.12 off in
+z_r, four are not confident enough; the gated node publishes all but one, within 0.05.
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ from uav_corridor.vision.clutter import random_clutter
 from uav_corridor.vision.synthetic import CorridorScene, render_corridor
 
 RATE_HZ = 15.0
-Y_R, Z_R = 0.3, 0.5
+Y_R, Z_R = -0.3, 0.8
 #: a jump: a published z_r this far from the truth, or from the previous one
-JUMP = 0.1
+JUMP = 0.05
 
 
 def door_scene() -> CorridorScene:
@@ -71,8 +72,8 @@ def test_the_scene_has_a_door_beside_the_path() -> None:
 
 
 def test_one_frame_alone_jumps_at_the_door(sequence) -> None:
-    """Without the gate the library is fooled by the door on one frame: what the gate is
-    for (if this stops failing, the sequence no longer exercises the gate)."""
+    """Without the gate the library is fooled on one frame (and unsure on others): what the
+    gate is for (if this stops failing, the sequence no longer exercises the gate)."""
     camera, frames = sequence
     estimator = CorridorEstimator(camera)
     errors = []
@@ -81,8 +82,9 @@ def test_one_frame_alone_jumps_at_the_door(sequence) -> None:
                                          first.rotation)
         if result.ok:
             errors.append(abs(result.vertical - vertical))
-    assert max(errors) > 0.2
+    assert max(errors) > 0.1
     assert np.median(errors) < 0.03
+    assert len(errors) <= len(frames) - 3
 
 
 def play(context: Any, executor: Any, spin_until: Callable[..., bool], frames: list,
@@ -141,6 +143,7 @@ def test_without_the_gate_the_node_publishes_the_jump(
     _, frames = sequence
     node, received = play(ros_context, executor, spin_until, frames,
                           tracking__enabled=False)
-    assert max(jumps(received, truth_by_stamp(frames))) > 0.2
+    assert max(jumps(received, truth_by_stamp(frames))) > 0.1
+    assert len(received) <= len(frames) - 3
     assert node.diagnostics.health.counters["track started"] == 0
     assert math.isfinite(received[0][1])

@@ -269,8 +269,8 @@ def add_validate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sizes", default="320x240,640x480",
                         help="image sizes of --clutter (default 320x240,640x480)")
     parser.add_argument("--seeds", default="1,2",
-                        help="seeds of the --clutter sets: the tuning set, then held-out "
-                             "sets (default 1,2)")
+                        help="seeds of the --clutter sets (default 1,2: seed 1 is the set "
+                             "the parameters were tuned on, others are held out)")
     parser.add_argument("--cache", type=Path, metavar="DIR",
                         help="keep --clutter renderings here (PNG) and reuse them")
     parser.add_argument("--pybullet", type=int, metavar="N",
@@ -341,8 +341,9 @@ def _validate_clutter(args: argparse.Namespace, params: EstimatorParams,
         counts *= len(sizes)
     if len(counts) != len(sizes) or min(counts) < 1 or any(len(s) != 2 for s in sizes):
         raise UsageError("--clutter needs one count >= 1 per size (or one for all)")
-    labels = [(f"tuning (seed {seeds[0]})" if i == 0 else f"held out (seed {s})", s)
-              for i, s in enumerate(seeds)]
+    from uav_corridor.vision.validation import TUNING_SEED
+
+    labels = [(f"seed {s} ({'tuning' if s == TUNING_SEED else 'held out'})", s) for s in seeds]
     runs = []
     for size, count in zip(sizes, counts, strict=True):
         if args.pybullet is not None:

@@ -39,6 +39,8 @@ from uav_corridor.vision.types import EstimatorParams, FailureReason
 
 SUCCESS_ROTATION_DEG = 3.0
 SUCCESS_OFFSET = 0.15
+#: the seed of the cluttered set the parameters were tuned on (other seeds are held out)
+TUNING_SEED = 1
 #: an offset error above this on a frame reported ok is a *wrong answer* (issue 14)
 WRONG_OFFSET = 0.2
 #: the cluttered corridors of issue 14: half-width and half-height ranges (m)
