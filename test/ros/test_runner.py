@@ -212,3 +212,27 @@ def test_fast_timers_report_their_wall_clock_jitter(spun: Spun) -> None:
     report = node.diagnostics.report().values
     assert float(report["timer 5 ms wall jitter_ms p50"]) >= 0.0
     assert "timer 5 ms wall jitter_ms p99" in report
+
+
+def test_message_info_callbacks_run_on_the_events_executor_once_adapted(
+        ros_context: Any) -> None:
+    from std_msgs.msg import String
+
+    from uav_corridor.ros.runner import NO_MESSAGE_INFO, adapt_for_events
+
+    executor = make_executor("events", ros_context)
+    node = Node("with_info", context=ros_context)
+    got: list[tuple[str, Any]] = []
+    node.create_subscription(String, "runner_test/info", lambda m, i: got.append((m.data, i)),
+                             10)
+    pub = node.create_publisher(String, "runner_test/info", 10)
+    try:
+        assert adapt_for_events(node) == ["/runner_test/info"]
+        assert events_incompatibility(node) == ""
+        executor.add_node(node)
+        assert spin_until(executor, lambda: pub.publish(String(data="x")) or len(got) >= 3,
+                          20.0, step_s=0.05)
+        assert got[0] == ("x", NO_MESSAGE_INFO)
+    finally:
+        executor.shutdown()
+        node.destroy_node()

@@ -48,9 +48,10 @@ from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.runner import (
     SPIN_STEP_S,
     ExecutorChoiceError,
+    adapt_for_events,
+    events_incompatibility,
     executor_kind,
     executor_kind_for,
-    events_incompatibility,
     make_executor,
 )
 from uav_corridor.ros.timing import instrument_timers
@@ -116,6 +117,9 @@ class Container:
             self.node.set_parameters([Parameter("use_sim_time", value=True)])
             self.time_source = self.node._time_source
         live = [m.node for m in self.members.values() if m.node is not None]
+        if self._wanted == "events":
+            for node in live:
+                adapt_for_events(node)
         self.executor_kind = executor_kind_for([*live, self.node], self._wanted)
         if self.executor_kind != self._wanted:
             self.node.get_logger().warning(
@@ -156,6 +160,8 @@ class Container:
         """Add a constructed member to the executor (and to the shared clock)."""
         node = member.node
         assert node is not None and self.executor is not None
+        if self.executor_kind == "events":
+            adapt_for_events(node)
         why = events_incompatibility(node) if self.executor_kind == "events" else ""
         if why:  # a restarted node that changed its ways: this executor cannot run it
             self._destroy(member)

@@ -9,17 +9,22 @@ executors instead (the graph file's `executor:` key sets it per process).
 Two behaviours of the installed EventsExecutor (rclpy 7.1, Jazzy) shape `spin`:
 - `spin()` and `spin_once()` without a timeout busy-wait (a core at 80 % with nothing to
   do), so the loop here calls `spin_once(timeout_sec=...)`, which sleeps;
-- it refuses guard conditions ("Guard conditions not supported") and fails on every message
-  of a subscription whose callback takes the MessageInfo, so a node that has either runs on
-  `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way for a
-  node's own threads to wake any executor.
+- it refuses guard conditions ("Guard conditions not supported"), so a node that has one
+  runs on `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way for
+  a node's own threads to wake any executor;
+- it raises `SystemError: null argument to internal routine` on every message of a
+  subscription whose callback takes the MessageInfo, so `adapt_for_events` gives such a
+  callback the message and an empty MessageInfo instead (no publication sequence numbers:
+  vanishing_point_node's `dropped` count stays 0 on this executor).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -67,13 +72,34 @@ def executor_kind_for(nodes: Iterable[Node], wanted: str) -> str:
 def events_incompatibility(node: Node) -> str:
     """Why the node cannot run on the installed EventsExecutor ("" if it can): it refuses
     guard conditions, and a subscription whose callback takes the MessageInfo makes it
-    raise `SystemError: null argument to internal routine` on every message."""
+    raise `SystemError: null argument to internal routine` on every message (unless
+    `adapt_for_events` changed it)."""
     if next(iter(node.guards), None) is not None:  # `guards` is a generator
         return "it has a guard condition"
     for sub in node.subscriptions:
         if sub._callback_type is Subscription.CallbackType.WithMessageInfo:
             return f"its subscription to {sub.topic_name} takes the MessageInfo"
     return ""
+
+
+#: what an adapted MessageInfo callback gets: no timestamps, no sequence numbers
+NO_MESSAGE_INFO: dict = {}
+
+
+def adapt_for_events(node: Node) -> list[str]:
+    """Make the node's MessageInfo callbacks plain ones that get NO_MESSAGE_INFO (the
+    EventsExecutor fails on them); the topics changed. Subscriptions made later are not."""
+    changed = []
+    for sub in node.subscriptions:
+        if sub._callback_type is Subscription.CallbackType.WithMessageInfo:
+            sub.callback = functools.partial(_without_info, sub.callback)
+            sub._callback_type = Subscription.CallbackType.MessageOnly
+            changed.append(sub.topic_name)
+    return changed
+
+
+def _without_info(callback: Callable[[Any, Any], None], msg: Any) -> None:
+    callback(msg, NO_MESSAGE_INFO)
 
 
 def make_executor(kind: str, context: Context | None = None, threads: int = 2) -> Executor:
@@ -126,6 +152,8 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
             print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
             return 2
         instrument_timers(node)
+        if wanted == "events":
+            adapt_for_events(node)
         kind = executor_kind_for([node], wanted)
         if kind != wanted:
             node.get_logger().info(f"{kind} executor, not {wanted}: "

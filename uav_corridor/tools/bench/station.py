@@ -205,6 +205,10 @@ def fly(config: str, args: argparse.Namespace, out_dir: Path) -> Flight:
 
     end = supervisor.run(tick)
     record = probe.stop() if probe is not None else None
+    if record is not None:
+        import pickle
+
+        (out_dir / "wire.pickle").write_bytes(pickle.dumps(record))
     flight.phase = flight.phase or end.phase
     if window.start is None or window.end is None:
         flight.note = f"no measured window ({end.reason})"

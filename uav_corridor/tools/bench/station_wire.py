@@ -15,6 +15,7 @@ stamp, so only MAVLink is timed.
 
 from __future__ import annotations
 
+import bisect
 import multiprocessing
 import multiprocessing.connection
 import struct
@@ -26,10 +27,8 @@ from typing import Any
 
 import numpy as np
 
-#: a thrust in a frame equals the command's to float32 precision (slew limits aside)
-THRUST_TOLERANCE = 2e-7
-#: commands searched ahead of the last match (commands the rate limit skipped, failsafes)
-MATCH_WINDOW = 40
+#: commands apart within which a repeated thrust makes a frame's match ambiguous
+AMBIGUOUS_SPAN = 400
 
 
 @dataclass(frozen=True)
@@ -119,30 +118,35 @@ def latencies_ms(record: WireRecord, commands: Sequence[tuple[float, float]],
     """Per Vicon frame arriving within `window_s` (monotonic): the first radio frame
     carrying a command computed from it, less the datagram's arrival [ms]; and counts.
 
-    Radio frames and commands are in the same order (one publisher, a reliable topic; the
-    radio skips some by its rate limit), so each frame is looked for among the next
-    MATCH_WINDOW commands; a thrust that more than one of them has (the idle thrust on the
-    ground) is ambiguous and skipped.
+    Radio frames and recorded commands come in the same order (one publisher, a reliable
+    topic; the radio skips some by its rate limit, the bag starts a little later), so a
+    frame is the first command after the previous match with its thrust (float32, exact).
+    A thrust that another command after it repeats within AMBIGUOUS_SPAN (the idle thrust
+    on the ground) is ambiguous and skipped.
     """
     arrivals: dict[int, float] = {}
     for t, n in record.vicon:
         if window_s[0] <= t <= window_s[1]:
             arrivals.setdefault(n, t)
+    by_thrust: dict[float, list[int]] = {}
+    for index, (_stamp, thrust) in enumerate(commands):
+        by_thrust.setdefault(float(np.float32(thrust)), []).append(index)
     first_out: dict[int, float] = {}
     counts = {"vicon frames": len(arrivals), "radio frames": 0, "unmatched": 0,
               "ambiguous": 0}
-    thrusts = np.array([c[1] for c in commands], dtype=np.float64)
-    j = 0
+    last = -1
     for t, thrust in radio_thrusts(record.radio):
         counts["radio frames"] += 1
-        hits = np.flatnonzero(np.abs(thrusts[j:j + MATCH_WINDOW] - thrust) <= THRUST_TOLERANCE)
-        if len(hits) != 1:
-            counts["unmatched" if not len(hits) else "ambiguous"] += 1
-            if len(hits):
-                j += hits[0] + 1
+        indices = by_thrust.get(float(np.float32(thrust)), [])
+        k = bisect.bisect_right(indices, last)
+        if k >= len(indices):
+            counts["unmatched"] += 1
             continue
-        j += hits[0] + 1
-        stamp = commands[j - 1][0] * frame_rate_hz
+        if k + 1 < len(indices) and indices[k + 1] - indices[k] <= AMBIGUOUS_SPAN:
+            counts["ambiguous"] += 1
+            continue
+        last = indices[k]
+        stamp = commands[last][0] * frame_rate_hz
         n = round(stamp)
         if abs(stamp - n) < 1e-6 and n in arrivals:
             first_out.setdefault(n, t)
