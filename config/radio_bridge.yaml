@@ -65,7 +65,9 @@ radio_bridge:
     limits:
       # command silence after which failsafe frames go out [s] (range 0.005 .. 5.0)
       command_timeout_s: 0.1
-      # failsafe throttle after an armed command, as a fraction of its throttle (a slow descent from a hover) (range 0.0 .. 1.0)
+      # after an armed command the failsafe first holds the recent mean throttle this long (level), then descends [s] (range 0.0 .. 10.0)
+      failsafe_hold_s: 1.0
+      # failsafe throttle after the hold, as a fraction of the recent mean throttle (a slow descent from a hover) (range 0.0 .. 1.0)
       failsafe_descent_ratio: 0.9
       # silence after which the failsafe frames disarm (the descent should have landed by then) [s] (range 0.0 .. 600.0)
       failsafe_disarm_after_s: 10.0

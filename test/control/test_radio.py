@@ -20,7 +20,7 @@ def core(**limits) -> RadioCore:
 
 
 def test_nothing_before_the_first_command_then_failsafe_after_silence() -> None:
-    c = core(failsafe_descent_ratio=0.8, failsafe_disarm_after_s=5.0)
+    c = core(failsafe_descent_ratio=0.8, failsafe_disarm_after_s=5.0, failsafe_hold_s=0.0)
     assert c.output(0.0) is None  # R10: a restarted bridge must not disarm the vehicle
     assert c.output(30.0) is None  # the vehicle's receiver failsafe covers the silence
     c.accept(AttitudeThrustCommand(1.0, 0.1, 0.0, 0.0, 0.5, True), 1.0)
@@ -38,6 +38,24 @@ def test_nothing_before_the_first_command_then_failsafe_after_silence() -> None:
     c.accept(AttitudeThrustCommand(7.0, 0.0, 0.0, 0.0, 0.0, False), 7.0)
     assert not c.output(7.01).command.armed
     assert not c.output(8.0).command.armed  # silent after a disarmed command: disarmed
+
+
+def test_the_failsafe_holds_the_mean_throttle_then_descends_from_it() -> None:
+    """A controller restart is bridged at height: the level hold at the throttle the
+    commands averaged over about a second, then the descent from it."""
+    c = core(failsafe_descent_ratio=0.9, failsafe_hold_s=1.0)
+    t = 0.0
+    while t < 3.0:  # hovering at 0.45, one last 5 ms command at 0.9 (a climb's jolt)
+        c.accept(AttitudeThrustCommand(t, 0.0, 0.0, 0.0, 0.45, True), t)
+        t = round(t + 0.005, 6)
+    c.accept(AttitudeThrustCommand(t, 0.1, 0.0, 0.0, 0.9, True), t)
+    held = c.output(t + 0.5)
+    assert held.reason is OutputReason.HOLD and held.command.armed
+    assert held.command.roll_rad == pytest.approx(0.0, abs=1e-3)
+    assert held.command.thrust == pytest.approx(0.45, abs=0.01)  # the mean, not the jolt
+    down = c.output(t + 1.2)
+    assert down.reason is OutputReason.DESCENT
+    assert down.command.thrust == pytest.approx(0.9 * 0.45, abs=0.01)
 
 
 def test_non_finite_command_keeps_the_previous_one() -> None:

@@ -39,7 +39,7 @@ class Harness:
         self.node.create_subscription(Joy, topics.COMMAND, self.commands.append, qos.COMMAND)
         self.node.create_subscription(String, topics.CONTROLLER_PHASE,
                                       lambda m: self.phases.append(m.data),
-                                      qos.LATCHED_EVENTS)
+                                      qos.PHASES)
         self.odom = self.node.create_publisher(Odometry, topics.ODOMETRY, qos.STATE)
         self.goal = self.node.create_publisher(PoseStamped, topics.GOAL, qos.STATE)
         self.path = self.node.create_publisher(Path, topics.PATH, qos.STATE)

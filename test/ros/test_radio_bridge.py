@@ -14,6 +14,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
 from uav_corridor.common.command import AttitudeThrustCommand
+from uav_corridor.control.radio import OutputReason
 from uav_corridor.protocols import dsm, dsm_stream
 from uav_corridor.protocols import mavlink as ml
 from uav_corridor.protocols.rc import StickMapping
@@ -190,9 +191,12 @@ def test_mavlink_messages_decode_to_the_command(message: str, ros_context: Any,
         assert (last.y, last.x, last.z) == (round(1000 * CMD.roll_rad / sticks.max_tilt_rad),
                                             round(1000 * CMD.pitch_rad / sticks.max_tilt_rad),
                                             round(1000 * CMD.thrust))
-    # silence in flight: level setpoints at 0.9 x the last thrust, no disarm command
+    # silence in flight: level setpoints, held at the mean thrust for failsafe_hold_s, then
+    # at 0.9 x it; no disarm command
     n = rx.drain()
-    assert spin_until(lambda: bridge.failsafe and rx.drain() > n + 5, 5.0)
+    descending = OutputReason.DESCENT.value
+    assert spin_until(lambda: bridge.output_log.reason == descending and rx.drain() > n + 5,
+                      5.0)
     tail = _parse(rx.datagrams[n:])
     assert not any(m.get_type() == "COMMAND_LONG" and m.param1 == 0.0 for m in tail)
     final = [m for m in tail if m.get_type() == message.upper()][-1]
@@ -272,7 +276,7 @@ def test_mavlink_arming_is_retried_until_the_vehicle_reports_armed(
     listener = Node("test_arming_listener", context=ros_context)
     executor.add_node(listener)
     listener.create_subscription(String, topics.VEHICLE_ARMING,
-                                 lambda m: reports.append(m.data), qos.LATCHED_EVENTS)
+                                 lambda m: reports.append(m.data), qos.PHASES)
     idle = AttitudeThrustCommand(0.0, 0.0, 0.0, 0.0, 0.0, True)
 
     def step() -> bool:

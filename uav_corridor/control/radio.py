@@ -7,9 +7,11 @@ the vehicle; the vehicle's own receiver failsafe covers the silence, `fc.failsaf
 after the last frame). Once commands flowed, whenever none arrived for `command_timeout_s`
 the output is the failsafe:
 - after a disarmed command: disarmed, throttle low, sticks centred;
-- after an armed command (the ground station died in flight): level sticks, the arm switch
-  kept on and the throttle at `failsafe_descent_ratio` times the last commanded throttle (a
-  slow descent from a hover), until `failsafe_disarm_after_s` of silence; then disarmed.
+- after an armed command (the ground station died in flight, or its controller restarts):
+  level sticks and the arm switch kept on; for `failsafe_hold_s` the throttle the commands
+  averaged over their last second (about the hover throttle: a controller restart is
+  bridged at height), then `failsafe_descent_ratio` times it (a slow descent), until
+  `failsafe_disarm_after_s` of silence; then disarmed.
   Cutting the motors in the air would drop the vehicle; holding the throttle would let it
   drift for ever. When commands come back they take over at once.
 `DsmEncoder` turns the channels into DSM frames; `OutputLog` keeps what went out for the
@@ -28,6 +30,9 @@ from uav_corridor.protocols.rc import StickMapping
 from uav_corridor.util.config import param
 from uav_corridor.util.health import Level
 
+#: time constant of the mean throttle the failsafe holds and descends from
+THROTTLE_MEAN_S = 1.0
+
 
 @dataclass(frozen=True)
 class RadioLimits:
@@ -35,9 +40,12 @@ class RadioLimits:
 
     command_timeout_s: float = param(0.1, "command silence after which failsafe frames go out",
                                      min=0.005, max=5.0, unit="s")
+    failsafe_hold_s: float = param(
+        1.0, "after an armed command the failsafe first holds the recent mean throttle this "
+        "long (level), then descends", min=0.0, max=10.0, unit="s")
     failsafe_descent_ratio: float = param(
-        0.9, "failsafe throttle after an armed command, as a fraction of its throttle (a slow "
-        "descent from a hover)", min=0.0, max=1.0)
+        0.9, "failsafe throttle after the hold, as a fraction of the recent mean throttle (a "
+        "slow descent from a hover)", min=0.0, max=1.0)
     failsafe_disarm_after_s: float = param(
         10.0, "silence after which the failsafe frames disarm (the descent should have "
         "landed by then)", min=0.0, max=600.0, unit="s")
@@ -51,7 +59,8 @@ class OutputReason(enum.Enum):
     """Why the radio output is what it is."""
 
     COMMAND = "command"
-    DESCENT = "command silent: level descent"  # after an armed command
+    HOLD = "command silent: level hold"  # after an armed command, failsafe_hold_s
+    DESCENT = "command silent: level descent"  # then
     DISARMED = "command silent: disarmed"  # after a disarmed one, or silent too long
 
 
@@ -86,6 +95,7 @@ class RadioCore:
         self.channel_count = channel_count
         self._cmd: AttitudeThrustCommand | None = None
         self._cmd_time_s = float("-inf")
+        self._mean_throttle = 0.0  # of the commands, over about their last second
         self._last_us: dict[int, float] | None = None
         self._last_s = 0.0
         self.commands_accepted = 0
@@ -93,6 +103,11 @@ class RadioCore:
     def accept(self, cmd: AttitudeThrustCommand, now_s: float) -> None:
         """Take a new command (raises NonFiniteCommandError, keeping the previous one)."""
         cmd.require_finite()
+        if self._cmd is None or not self._cmd.armed:
+            self._mean_throttle = cmd.thrust
+        else:
+            dt = min(max(now_s - self._cmd_time_s, 0.0), THROTTLE_MEAN_S)
+            self._mean_throttle += dt / THROTTLE_MEAN_S * (cmd.thrust - self._mean_throttle)
         self._cmd = cmd
         self._cmd_time_s = now_s
         self.commands_accepted += 1
@@ -100,16 +115,20 @@ class RadioCore:
     def silent_s(self, now_s: float) -> float:
         return now_s - self._cmd_time_s
 
-    def failsafe_command(self, now_s: float) -> AttitudeThrustCommand:
-        """Level sticks; a descent while the last command was armed and the silence is
-        shorter than `failsafe_disarm_after_s`, disarmed otherwise."""
-        last = self._cmd
-        descending = last is not None and last.armed and \
-            self.silent_s(now_s) < self.limits.failsafe_disarm_after_s
-        if descending:
-            return AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, last.thrust *
-                                         self.limits.failsafe_descent_ratio, True)
-        return AttitudeThrustCommand.disarmed(now_s)
+    def failsafe_command(self, now_s: float) -> tuple[AttitudeThrustCommand, OutputReason]:
+        """Level sticks: after an armed command the recent mean throttle for
+        `failsafe_hold_s`, then a descent at `failsafe_descent_ratio` of it, until
+        `failsafe_disarm_after_s` of silence; disarmed otherwise."""
+        last, silent = self._cmd, self.silent_s(now_s)
+        lim = self.limits
+        if last is None or not last.armed or silent >= lim.failsafe_disarm_after_s:
+            return AttitudeThrustCommand.disarmed(now_s), OutputReason.DISARMED
+        if silent - lim.command_timeout_s < lim.failsafe_hold_s:
+            thrust, reason = self._mean_throttle, OutputReason.HOLD
+        else:
+            thrust, reason = self._mean_throttle * lim.failsafe_descent_ratio, \
+                OutputReason.DESCENT
+        return AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, thrust, True), reason
 
     def output(self, now_s: float) -> RadioOutput | None:
         """What goes on the air now; None before the first command (send nothing)."""
@@ -117,8 +136,7 @@ class RadioCore:
             return None
         silent = self.silent_s(now_s)
         if silent > self.limits.command_timeout_s:
-            cmd = self.failsafe_command(now_s)
-            reason = OutputReason.DESCENT if cmd.armed else OutputReason.DISARMED
+            cmd, reason = self.failsafe_command(now_s)
         else:
             cmd, reason, silent = self._cmd, OutputReason.COMMAND, 0.0
         target = {ch: self.sticks.centre_us for ch in range(self.channel_count)}

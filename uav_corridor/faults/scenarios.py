@@ -18,7 +18,20 @@ docs/reliability.md "Faults in flight").
   failsafe.disarm_after_s; no wall contact.
 - `radio_lost` (DSM2): a burst of damaged (cut-short) frames (counted, no effect), then the
   link cut for 6 s: the vehicle's receiver failsafe (level descent, disarm on touchdown);
-  no wall contact; the vehicle stays disarmed when the link returns.
+  the controller notices that the vehicle does not fly as commanded (finding R5) and stops
+  commanding flight, the mission fails saying so; no wall contact; the vehicle stays
+  disarmed when the link returns.
+- `restarts` (DSM2, finding R10): position_controller and then radio_bridge SIGKILLed in
+  the corridor and restarted: the controller comes up hovering where the vehicle is and the
+  mission flies the corridor on; while radio_bridge restarts the vehicle's receiver
+  failsafe descends; the mission completes, or the vehicle lands safely; never a disarm in
+  the air.
+- `arming_refused` (MAVLink, finding R4): the vehicle refuses the first three arm requests
+  and 20 % of the radio datagrams are lost both ways: the bridge re-sends ARM_DISARM until
+  the HEARTBEAT says armed, the climb starts only then, the mission completes.
+- `camera_frozen` (DSM2, finding R8): the camera's picture stops changing for 4 s while its
+  frames keep their timing (the relay's `repeat`): the vision reports "frozen", publishes
+  no offsets while frozen, and the flight carries on on mocap.
 
 Frames with flipped bytes are characterised by unit tests instead
 (test/faults/test_radio_corruption.py): MAVLink's CRC rejects every one; a DSM2 frame has
@@ -50,6 +63,8 @@ class Scenario:
     hover_s: float = 3.0
     radio: str = "dsm2"  # radio_bridge protocol: dsm2 or mavlink
     seed: int = 0
+    #: extra node parameters (node, dotted name, value), e.g. the sim's refusals
+    parameters: tuple[tuple[str, str, object], ...] = ()
 
     def __post_init__(self) -> None:
         if self.end not in ENDS:
@@ -109,9 +124,10 @@ RADIO_LOST = Scenario(
     "damaged frames are counted by the sim's receiver (truncated) and change nothing: no "
     "receiver failsafe, no disarm, no jolt; with the link cut, the vehicle's receiver "
     "failsafe after fc.failsafe_timeout_s: level descent at fc.failsafe_descent_hover_ratio "
-    "x hover thrust, disarmed on touchdown; no wall or ceiling contact; when the link "
-    "returns the vehicle stays disarmed (the ground station still asks for climb thrust and "
-    "the flight controller arms only at low throttle)",
+    "x hover thrust, disarmed on touchdown; the controller notices the vehicle does not fly "
+    "as commanded (not_flying.*), stops commanding flight and disarms, the mission fails "
+    "saying so; no wall or ceiling contact; when the link returns the vehicle stays "
+    "disarmed",
     (Step("radio", "truncate", phase="hover_start", after_s=0.5, duration_s=1.0,
           probability=0.5, direction="forward"),
      Step("radio", "blackout", phase="hover_start", after_s=3.0, duration_s=6.0)),
@@ -119,4 +135,49 @@ RADIO_LOST = Scenario(
     hover_s=8.0,
 )
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (RIDE_THROUGH, MOCAP_LOST, RADIO_LOST)}
+RESTARTS = Scenario(
+    "restarts",
+    "position_controller SIGKILLed in the corridor and restarted; later radio_bridge "
+    "SIGKILLed and restarted (restart: on-failure), an 8 m corridor",
+    "the restarted controller commands nothing until fresh odometry, then hovers where the "
+    "vehicle is (radio_bridge's failsafe frames, a level descent, meanwhile) and reports it; "
+    "the mission flies the corridor on from there; the restarted radio_bridge sends nothing "
+    "until its first command, the vehicle's receiver failsafe (fc.failsafe_timeout_s) "
+    "descends meanwhile; the controller may stop the flight (not flying as commanded) and "
+    "land it; the mission completes or the vehicle lands safely; never a disarm above 0.1 m; "
+    "no wall or ceiling contact",
+    (Step("node:position_controller", "kill", phase="corridor", after_s=2.0),
+     Step("node:radio_bridge", "kill", phase="corridor", after_s=10.0)),
+    restart=(("position_controller", "on-failure"), ("radio_bridge", "on-failure")),
+    end="landed",
+    corridor_length_m=8.0,
+)
+
+ARMING_REFUSED = Scenario(
+    "arming_refused",
+    "MAVLink: the vehicle refuses the first 3 arm requests (fc.refuse_arm_requests); 20 % "
+    "of the radio datagrams lost both ways all flight",
+    "radio_bridge re-sends ARM_DISARM (COMMAND_ACK TEMPORARILY_REJECTED, lost packets) "
+    "until the vehicle's HEARTBEAT says armed, within arming.timeout_s; the controller "
+    "waits at idle thrust and climbs only once vehicle/arming says armed; no takeoff abort; "
+    "the mission completes",
+    (Step("radio", "loss", probability=0.2),),
+    radio="mavlink",
+    parameters=(("sim_node", "fc.refuse_arm_requests", 3),),
+)
+
+CAMERA_FROZEN = Scenario(
+    "camera_frozen",
+    "the camera's picture frozen for 4 s in the corridor while its frames keep coming on "
+    "time (the relay repeats the last good frame)",
+    "vanishing_point_node reports the camera frozen (failure reason 'frozen') once "
+    "frozen.max_unchanged_frames frames over frozen.min_unchanged_s were unchanged, and "
+    "publishes nothing while frozen: no corridor offsets; the controller flies on mocap, "
+    "stays in 'corridor'; offsets come back after the fault; the mission completes",
+    (Step("camera", "repeat", phase="corridor", after_s=3.0, duration_s=4.0),),
+    corridor_length_m=6.0,
+)
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (RIDE_THROUGH, MOCAP_LOST, RADIO_LOST,
+                                                      RESTARTS, ARMING_REFUSED,
+                                                      CAMERA_FROZEN)}

@@ -52,8 +52,7 @@ class MissionNode(Node):
         self._published = ""
         self._phase_pub = self.create_publisher(String, topics.MISSION_PHASE, qos.LATCHED)
         self._path_pub = self.create_publisher(Path, topics.PATH, qos.STATE)
-        self.create_subscription(String, topics.CONTROLLER_PHASE, self._on_phase,
-                                 qos.LATCHED_EVENTS)
+        self.create_subscription(String, topics.CONTROLLER_PHASE, self._on_phase, qos.PHASES)
         self.create_subscription(Odometry, topics.ODOMETRY, self._on_odometry, qos.STATE)
         self._service_clients: dict[str, Client] = {
             "arm": self.create_client(SetBool, topics.SRV_ARM),

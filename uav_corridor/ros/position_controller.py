@@ -71,7 +71,7 @@ class PositionControllerNode(Node):
         self.core = PositionController(self.config, self.config.corridor.geometry())
         self.diagnostics = DiagnosticsPublisher(self, status=lambda now: status(self.core, now))
         self._cmd_pub = self.create_publisher(Joy, topics.COMMAND, qos.COMMAND)
-        self._phase_pub = self.create_publisher(String, topics.CONTROLLER_PHASE, qos.LATCHED)
+        self._phase_pub = self.create_publisher(String, topics.CONTROLLER_PHASE, qos.PHASES)
         self._setpoint_pub = self.create_publisher(PoseStamped, topics.CONTROLLER_SETPOINT,
                                                    qos.STATE)
         self.create_subscription(Odometry, topics.ODOMETRY, self._on_odometry, qos.STATE)

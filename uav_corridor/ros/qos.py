@@ -44,11 +44,12 @@ LATCHED: QoSProfile = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-#: Subscribers of a latched topic that must see every change, not just the latest (the
-#: controller's and the mission's phases: "starting" then "hover" are published back to
-#: back after a restart): the late-joiner gets the publisher's last message, and the
-#: subscriber's queue of 10 keeps changes the executor has not taken yet.
-LATCHED_EVENTS: QoSProfile = QoSProfile(
+#: A latched topic whose every change matters, not just the latest (the controller's phase:
+#: "starting" then "hover" are published back to back after a restart, often before the
+#: subscribers have matched the new publisher): as a publisher it keeps its last 10 messages
+#: for late joiners, as a subscriber it queues 10 the executor has not taken yet. Compatible
+#: with LATCHED on the other side (a LATCHED subscriber then gets the newest only).
+PHASES: QoSProfile = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

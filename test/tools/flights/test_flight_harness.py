@@ -113,3 +113,22 @@ def test_the_record_round_trips_through_its_file(tmp_path: Path) -> None:
     record.write(tmp_path / "faults.json")
     again = FaultFlightRecord.read(tmp_path / "faults.json")
     assert again == record and again.windows("camera", "black") == [(1.0, 3.0)]
+
+
+def test_a_landed_flight_waits_for_the_vehicle_after_the_mission_ended(
+        flight: FaultFlight) -> None:
+    """The mission may fail (not flying) while the vehicle still descends: the flight goes
+    on until it rests disarmed on the floor, or gives up SETTLE_LIMIT settle times later."""
+    from uav_corridor.tools.flights.faults import SETTLE_LIMIT
+
+    flight.record.applied = [{"end_s": 12.0}]
+    state = _WatchState([], anchors={"": 0.0, "hover_start": 5.0}, was_armed=True,
+                        finished_s=10.0)
+    settle, in_air = RADIO_LOST.settle_s, (0.0, 0.0, 0.5)
+    assert flight._stop_reason(state, "failed: x", 12.0 + settle + 0.1, in_air) == ""
+    state.disarmed_since_s = 13.0
+    assert flight._stop_reason(state, "failed: x", 13.0 + settle, (0.0, 0.0, 0.05)) == \
+        "landed: disarmed on the floor"
+    state.disarmed_since_s = None
+    assert flight._stop_reason(state, "failed: x", 12.0 + SETTLE_LIMIT * settle,
+                               in_air) == "mission failed: x"

@@ -1,6 +1,7 @@
-"""Issue 10's fault scenarios flown in the closed loop (fast mode, 4 m corridor), judged on
-the recorded flight: every check of `faults.outcomes` (written to faults.json by
-`uav-corridor faults`) and, read straight from the bag, the core claim of each scenario."""
+"""The fault scenarios (issues 10 and 17) flown in the closed loop (fast mode, short
+corridors), judged on the recorded flight: every check of `faults.outcomes` (written to
+faults.json by `uav-corridor faults`) and, read straight from the bag, the core claim of
+each scenario."""
 
 from __future__ import annotations
 
@@ -15,9 +16,11 @@ import pytest
 from uav_corridor.faults.scenarios import SCENARIOS, Scenario
 from uav_corridor.graph.spec import load_graph
 from uav_corridor.mission.demo import corridor_of
+from uav_corridor.mission.sequencer import MissionFailure
 from uav_corridor.tools.flights.evidence import FlightEvidence, read_evidence
 from uav_corridor.tools.flights.faults import FaultFlightRecord
 from uav_corridor.tools.flights.outcomes import collisions, floor_z
+from uav_corridor.tools.flights.safety_checks import disarms, free_falls
 from uav_corridor.util.paths import config_dir
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -81,9 +84,52 @@ def test_radio_lost_the_vehicle_descends_and_stays_disarmed(tmp_path: Path) -> N
     assert ev.figure("sim_node", "armed") == 0.0, log
     assert ev.figure("sim_node", "dsm2 truncated") == \
         record.proxy["dsm2"]["forward truncated"] > 0, log  # the damaged burst, all counted
-    assert "failsafe" not in [p for _t, p in ev.controller_phases], log  # odometry was fine
+    phases = [p for _t, p in ev.controller_phases]
+    assert "failsafe" not in phases, log  # odometry was fine
+    # finding R5: the controller noticed the vehicle did not fly as commanded and stopped
+    assert phases[-2:] == ["not_flying", "disarmed"], (phases, log)
+    assert ev.final_mission_phase == f"failed: {MissionFailure.NOT_FLYING.value}", log
     assert ev.log.truth_position.values[-1, 2] - floor_z(ev) < 0.05, log
     assert not collisions(ev), log
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_restarts_of_the_controller_and_the_radio_never_disarm_in_the_air(
+        tmp_path: Path) -> None:
+    """Finding R10: position_controller, then radio_bridge, SIGKILLed in the corridor."""
+    record, ev, log = fly("restarts", tmp_path)
+    assert sorted(e["name"] for e in record.events if e["kind"] == "restarted") == \
+        ["position_controller", "radio_bridge"], log
+    phases = [p for t, p in ev.controller_phases if t > record.kills[0]["t_s"]]
+    assert phases[:2] == ["starting", "hover"], (phases, log)  # never "disarmed" in the air
+    assert all(h <= 0.1 for _t, h in disarms(ev)) and not free_falls(ev), log
+    assert ev.final_mission_phase in ("done", f"failed: {MissionFailure.NOT_FLYING.value}")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_mavlink_arming_refused_at_first_is_retried_before_the_climb(tmp_path: Path) -> None:
+    """Finding R4: the sim's vehicle refuses the first three arm requests."""
+    _record, ev, log = fly("arming_refused", tmp_path)
+    assert ev.figure("sim_node", "mavlink arm_refused") == 3, log
+    armed = next(t for t, text in ev.arming_reports if text == "armed")
+    commands = ev.log.commands
+    climb = commands.t_s[commands.values[:, 3] > 0.15][0]
+    assert climb >= armed - 0.05, (climb, armed, log)
+    assert ev.final_mission_phase == "done", log
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_a_frozen_camera_is_reported_and_its_offsets_stop(tmp_path: Path) -> None:
+    """Finding R8: the relay repeats the last good frame for 4 s, on time."""
+    record, ev, log = fly("camera_frozen", tmp_path)
+    (t0, t1), = record.windows("camera", "repeat")
+    offsets = ev.vision_stamps()
+    assert not np.any((offsets > t0 + 1.5) & (offsets < t1)), log  # quiet once frozen
+    assert ev.figure_change("vanishing_point_node", "reason: frozen count", t0, t1) > 0, log
+    assert ev.final_mission_phase == "done", log
 
 
 @pytest.mark.slow

@@ -154,4 +154,5 @@ def test_largest_gap_counts_the_window_edges() -> None:
 
 def test_a_script_flight_gets_the_common_checks() -> None:
     names = [c.name for c in evaluate(record(), flight())]
-    assert names == ["no wall or ceiling contact", "no floor contact while flying"]
+    assert names == ["no wall or ceiling contact", "no floor contact while flying",
+                     "never a disarm in the air"]

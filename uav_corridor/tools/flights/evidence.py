@@ -1,5 +1,6 @@
 """What a recorded fault flight shows: the report's FlightLog and figures, plus the
-controller's and mission's phase changes and every node's /diagnostics over time.
+controller's and mission's phase changes, radio_bridge's reports of the vehicle's arming
+and every node's /diagnostics over time.
 
 Everything comes from the flight's bag (times are sim time: header stamps, and the
 recorder's log time for messages without a header), so a test judges the flight from the
@@ -58,6 +59,7 @@ class FlightEvidence:
     diagnostics: dict[str, tuple[DiagnosticSample, ...]]
     image_stamps: np.ndarray  # /camera/image_raw header stamps
     segment_stamps: np.ndarray  # /vision/segments: one per frame the vision processed
+    arming_reports: tuple[tuple[float, str], ...] = ()  # /vehicle/arming (radio_bridge)
 
     @property
     def final_mission_phase(self) -> str:
@@ -138,8 +140,9 @@ def read_evidence(bag: Path, corridor: CorridorGeometry) -> FlightEvidence:
     diagnostics: dict[str, list[DiagnosticSample]] = {}
     stamps: dict[str, list[float]] = {f"/{topics.CAMERA_IMAGE}": [],
                                       f"/{topics.SEGMENTS}": []}
+    arming: list[tuple[float, str]] = []
     wanted = (f"/{topics.CONTROLLER_PHASE}", f"/{topics.MISSION_PHASE}", topics.DIAGNOSTICS,
-              *stamps)
+              f"/{topics.VEHICLE_ARMING}", *stamps)
     for topic, msg, time_ns in read_messages(bag, wanted):
         if topic in stamps:
             stamps[topic].append(_header_s(msg, time_ns))
@@ -152,12 +155,15 @@ def read_evidence(bag: Path, corridor: CorridorGeometry) -> FlightEvidence:
                     {kv.key: kv.value for kv in status.values}))
         elif topic.lstrip("/") == topics.CONTROLLER_PHASE:
             controller.append((time_ns * 1e-9, msg.data))
+        elif topic.lstrip("/") == topics.VEHICLE_ARMING:
+            arming.append((time_ns * 1e-9, msg.data))
         else:
             mission.append((time_ns * 1e-9, msg.data))
     return FlightEvidence(
         flight.log, metrics, flight.truth_orientation, tuple(controller), tuple(mission),
         {name: tuple(sorted(s, key=lambda x: x.t_s)) for name, s in diagnostics.items()},
-        np.sort(stamps[f"/{topics.CAMERA_IMAGE}"]), np.sort(stamps[f"/{topics.SEGMENTS}"]))
+        np.sort(stamps[f"/{topics.CAMERA_IMAGE}"]), np.sort(stamps[f"/{topics.SEGMENTS}"]),
+        tuple(arming))
 
 
 def find_bag(out_dir: Path) -> Path | None:

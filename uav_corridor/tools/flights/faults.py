@@ -44,6 +44,9 @@ ON_FLOOR_M = 0.15
 RECORD_TAIL_S = 1.0
 #: a flight whose vehicle has not armed this long into the first hover stops as failed
 NOT_ARMED_S = 5.0
+#: a "landed" flight whose mission ended stops this many settle times later even if the
+#: vehicle is not resting disarmed on the floor (the checks then say what it did)
+SETTLE_LIMIT = 4.0
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,11 @@ def fault_graph(base: GraphSpec, scenario: Scenario, options: FlightOptions, out
                        scenario.hover_s)
     spec = demo_graph(base, demo, out_dir)
     p = links.ports
+    extra: dict[str, dict[str, Any]] = {}
+    for node, dotted, value in scenario.parameters:
+        extra.setdefault(node, {})[dotted] = value
+    if extra:
+        spec = with_parameters(spec, extra)
     spec = with_parameters(spec, {
         "sim_node": {"vicon.port": links.proxy.port("vicon"), "vicon.host": LOOPBACK,
                      "real_time_factor": options.max_real_time_factor,
@@ -153,15 +161,22 @@ def fault_graph(base: GraphSpec, scenario: Scenario, options: FlightOptions, out
 
 def failsafe_thresholds(spec: GraphSpec) -> dict[str, float]:
     """The failsafe thresholds the graph's nodes will run with (their merged parameters)."""
-    from uav_corridor.control.controller import FailsafeConfig
+    from uav_corridor.control.arming import ArmingConfig
+    from uav_corridor.control.config import FailsafeConfig, MissionConfig, NotFlyingConfig
     from uav_corridor.control.radio import RadioLimits
     from uav_corridor.graph.runner import merged_parameters
     from uav_corridor.ros.velocity_observer import VelocityObserverConfig
     from uav_corridor.sim.flight_controller import FlightControllerConfig
     from uav_corridor.util.config import build
+    from uav_corridor.vision.frozen import FrozenParams
 
     params = {e.name: merged_parameters(e, spec.use_sim_time) for e in spec.nodes}
-    controller = build(FailsafeConfig, params["position_controller"].get("failsafe", {}))
+    pc = params["position_controller"]
+    controller = build(FailsafeConfig, pc.get("failsafe", {}))
+    not_flying = build(NotFlyingConfig, pc.get("not_flying", {}))
+    mission = build(MissionConfig, pc.get("mission", {}))
+    arming = build(ArmingConfig, params["radio_bridge"].get("arming", {}))
+    frozen = build(FrozenParams, params.get("vanishing_point_node", {}).get("frozen", {}))
     fc = build(FlightControllerConfig, params["sim_node"].get("fc", {}))
     radio = build(RadioLimits, params["radio_bridge"].get("limits", {}))
     observer_params, observer = params["velocity_observer"], VelocityObserverConfig()
@@ -175,7 +190,16 @@ def failsafe_thresholds(spec: GraphSpec) -> dict[str, float]:
             "radio_command_timeout_s": radio.command_timeout_s,
             "fc_failsafe_timeout_s": fc.failsafe_timeout_s,
             "fc_failsafe_descent_hover_ratio": fc.failsafe_descent_hover_ratio,
-            "fc_failsafe_disarm_after_s": fc.failsafe_disarm_after_s}
+            "fc_failsafe_disarm_after_s": fc.failsafe_disarm_after_s,
+            "fc_refuse_arm_requests": float(fc.refuse_arm_requests),
+            "not_flying_window_s": not_flying.window_s,
+            "not_flying_accel_deficit_m_s2": not_flying.accel_deficit_m_s2,
+            "not_flying_confirm_s": not_flying.confirm_s,
+            "arm_confirm_timeout_s": mission.arm_confirm_timeout_s,
+            "arming_retry_s": arming.retry_s, "arming_timeout_s": arming.timeout_s,
+            "frozen_max_unchanged_frames": float(frozen.max_unchanged_frames),
+            "frozen_min_unchanged_s": frozen.min_unchanged_s,
+            "camera_rate_hz": float(params.get("camera_node", {}).get("rate_hz", 15.0))}
 
 
 class FaultFlight:
@@ -254,18 +278,21 @@ class FaultFlight:
         if self.scenario.end == "mission":  # a moment more, for the bag to get the last phase
             done = state.finished_s is not None and now_s >= state.finished_s + RECORD_TAIL_S
             return f"mission {mission_phase}" if done else ""
-        # "landed": every scripted fault that ends has ended, and the vehicle has rested
-        # disarmed on the floor for settle_s since then (or the mission ended that long ago)
+        # "landed": every step is done, every scripted fault that ends has ended, and the
+        # vehicle has rested disarmed on the floor for settle_s since then; or the mission
+        # ended that long ago and it still is not (give up after SETTLE_LIMIT x settle_s)
         settle = self.scenario.settle_s
-        if state.finished_s is not None and now_s >= state.finished_s + settle:
-            return f"mission {mission_phase}"
         ends = [a["end_s"] for a in self.record.applied if math.isfinite(a["end_s"])]
+        if state.pending or state.kills:
+            return ""
         since = state.disarmed_since_s
         floor_z = self.corridor.origin_m[2] - self.corridor.half_height_m
         on_floor = position is not None and position[2] - floor_z < ON_FLOOR_M
-        if not state.pending and not state.kills and since is not None and on_floor and \
-                now_s >= max([*ends, since]) + settle:
+        if since is not None and on_floor and now_s >= max([*ends, since]) + settle:
             return "landed: disarmed on the floor"
+        if state.finished_s is not None and \
+                now_s >= max([*ends, state.finished_s]) + SETTLE_LIMIT * settle:
+            return f"mission {mission_phase}"
         return ""
 
 
