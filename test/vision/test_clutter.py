@@ -66,7 +66,7 @@ def test_a_door_leaf_in_the_corridor_is_drawn_in_3d() -> None:
 def test_offsets_on_100_cluttered_frames(camera: CameraModel) -> None:
     """Issue 14's fixed-seed check: median offset errors <= 0.02 and wrong answers (ok with
     an error above 0.2) <= 2 % on 100 cluttered 320x240 frames; and most frames answered
-    (ok rate measured 0.8-0.9 on such sets, docs/vision.md)."""
+    (ok rate measured 0.7-0.8 on such sets, docs/vision.md)."""
     estimator = CorridorEstimator(camera)
     results = [score_case(estimator, case, frame, frame.image)
                for case, frame in cluttered(100, ACCURACY_SEED)]
