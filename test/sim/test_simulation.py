@@ -345,7 +345,7 @@ def test_pacer_holds_the_real_time_factor() -> None:
 
     pacer = Pacer(2.0, clock=lambda: now[0], sleep=sleep)
     pacer.wait(0.0)
-    pacer.wait(0.003)  # 1.5 ms ahead: not worth a wake-up yet
+    pacer.wait(0.0008)  # 0.4 ms ahead: not worth a wake-up yet (min_sleep_s 0.5 ms)
     assert sleeps == []
     pacer.wait(1.0)  # 1 s simulated at rtf 2 = 0.5 s wall
     assert sleeps == [pytest.approx(0.5)]

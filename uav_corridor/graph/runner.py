@@ -95,7 +95,7 @@ def merged_parameters(entry: NodeEntry, use_sim_time: bool) -> dict[str, Any]:
             if key in keys and isinstance(block, dict):
                 params = _merge(params, block.get("ros__parameters") or {})
     params = _merge(params, entry.parameters)
-    if use_sim_time:
+    if use_sim_time and "use_sim_time" not in entry.parameters:  # a node's own choice wins
         params["use_sim_time"] = True
     return params
 

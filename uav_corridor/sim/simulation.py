@@ -295,14 +295,16 @@ class Simulation:
 class Pacer:
     """Holds a loop to `real_time_factor` simulated seconds per wall second (0 = no pacing).
 
-    The loop may run up to `min_sleep_s` ahead of the wall clock before it sleeps (sleeping
-    after every 1 ms step would cost a wake-up per step, each overshooting by the kernel's
-    timer slack); falling more than `max_lag_s` behind re-anchors instead of bursting to
+    The loop may run up to `min_sleep_s` ahead of the wall clock before it sleeps: what it
+    sends (/clock, Vicon frames) leaves that early at most. 0.5 ms keeps /clock within
+    half a millisecond of its wall time (the free-running ground station's timers tick on
+    it: with 2 ms, their period jitter had a p50 of 1 ms) for about one wake-up per
+    physics step; falling more than `max_lag_s` behind re-anchors instead of bursting to
     catch up.
     """
 
     def __init__(self, real_time_factor: float, max_lag_s: float = 0.2,
-                 min_sleep_s: float = 0.002, clock: Callable[[], float] = time.monotonic,
+                 min_sleep_s: float = 0.0005, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep) -> None:
         self.rtf = real_time_factor
         self.max_lag_s = max_lag_s
