@@ -53,6 +53,7 @@ from uav_corridor.ros.runner import (
     executor_kind,
     executor_kind_for,
     make_executor,
+    quiet_sigint,
 )
 from uav_corridor.ros.timing import instrument_timers
 from uav_corridor.util.health import Level
@@ -369,10 +370,8 @@ def main(argv: list[str] | None = None) -> int:
     except (GraphFileError, ExecutorChoiceError) as exc:
         print(f"container: error: {exc}", file=sys.stderr)
         return 2
-    try:
-        rclpy.init(args=[f"container_{spec.name}"])
-    except KeyboardInterrupt:
-        return 0
+    quiet_sigint()
+    rclpy.init(args=[f"container_{spec.name}"])
     context = rclpy.get_default_context()
     container = Container(spec, context, _event_writer(args.events_fd), kind)
     try:

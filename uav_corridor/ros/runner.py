@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -113,6 +115,19 @@ def make_executor(kind: str, context: Context | None = None, threads: int = 2) -
     raise ExecutorChoiceError(f"unknown executor {kind!r}: one of {', '.join(EXECUTORS)}")
 
 
+def quiet_sigint() -> None:
+    """Let SIGINT only shut rclpy down (its handler does), not also raise KeyboardInterrupt
+    in whatever callback runs then: the spin loop ends with ExternalShutdownException and
+    the nodes are destroyed cleanly, with no traceback in the log. Call before rclpy.init,
+    from the main thread (elsewhere it does nothing)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _ignore_signal)
+
+
+def _ignore_signal(_signum: int, _frame: object) -> None:
+    """Python's part of SIGINT: nothing (rclpy's own handler shuts the context down)."""
+
+
 def spin(executor: Executor, context: Context, step_s: float = SPIN_STEP_S) -> None:
     """Spin until the context shuts down (a SIGINT raises KeyboardInterrupt, a SIGTERM
     ExternalShutdownException, as rclpy's own spin does); every executor kind sleeps
@@ -136,6 +151,7 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     except ExecutorChoiceError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
+    quiet_sigint()
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # rclpy raises RCLError subclasses for bad --ros-args
