@@ -152,7 +152,10 @@ class SuiteUnderLoad:
         except subprocess.CalledProcessError as exc:
             raise SuiteError(f"git clone failed: {exc.stderr.strip()}") from None
         venv = self.workdir / "venv"
-        venv.mkdir(parents=True, exist_ok=True)
+        if not (venv / "bin" / "python").exists():  # venv refuses a symlinked directory
+            python3 = shutil.which("python3") or sys.executable  # ./run's interpreter
+            subprocess.run([python3, "-m", "venv", str(venv)], check=True,
+                           capture_output=True)
         (self.clone / ".venv").symlink_to(venv, target_is_directory=True)
         head = subprocess.run(["git", "-C", str(self.clone), "rev-parse", "--short", "HEAD"],
                               capture_output=True, text=True, check=True)
