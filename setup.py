@@ -12,6 +12,7 @@ NODES = (
     "camera_node",
     "vanishing_point_node",
     "corridor_pose_node",
+    "visual_odometry_node",
     "mocap_bridge",
     "velocity_observer",
     "position_controller",

@@ -21,5 +21,7 @@ mission_node:
       retry_interval_s: 1.0
       # fly back along the track and through the corridor again while the mission has run less than this since the takeoff (0 = one pass) [s] (range 0.0 .. 86400.0)
       repeat_until_s: 0.0
+      # after the end hover, fly the corridor back to the room (the controller's corridor plan reversed) and hover there hover_start_s before landing
+      fly_back: false
       # times the mission arms and takes off again after the controller stopped a vehicle that did not fly as commanded (0: the mission fails; the operator may arm by hand) (range 0 .. 10)
       rearm_when_not_flying: 0

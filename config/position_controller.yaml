@@ -120,6 +120,8 @@ position_controller:
       recover: true
       # corridor offsets older than this are ignored [s] (range 0.01 .. inf)
       vision_timeout_s: 0.2
+      # in the level hold, brake the last velocity estimate as if it decayed to zero with this time constant (commanded acceleration -v0/tau exp(-t/tau)): no position left (vision lost in the corridor), the vehicle stops instead of coasting; 0 = level [s] (range 0.0 .. 10.0)
+      velocity_decay_s: 0.0
       # a controller (re)started while its first fresh odometry shows the vehicle in the air (above mission.touchdown_height_m, or faster than touchdown_speed_m_s) hovers where it is; false: it starts disarmed and commands a disarm
       resume_in_flight: true
     not_flying:
@@ -131,6 +133,25 @@ position_controller:
       accel_deficit_m_s2: 3.0
       # the deficit must last this long [s] (range 0.0 .. 5.0)
       confirm_s: 0.1
+    plan:
+      # centre_line: along the centre line to mission.corridor_end_margin_m before the end; offsets: the plan below, there and (a second follow_corridor) back (one of: centre_line, offsets)
+      shape: centre_line
+      # offsets: the far end of the plan, this far before the end wall (where the camera still sees the corridor's edges) [m] (range 0.0 .. 100.0)
+      end_margin_m: 4.0
+      # lateral offset from the entrance, fraction of the half-width (+ left) (range -0.9 .. 0.9)
+      start_y: 0.3
+      # lateral offset after the step (range -0.9 .. 0.9)
+      step_y: -0.3
+      # where the step is, fraction of the flown length (range 0.0 .. 1.0)
+      step_at: 0.5
+      # vertical offset after the climb, fraction of the half-height (+ up) (range -0.9 .. 0.9)
+      climb_z: 0.3
+      # where the climb is, fraction of the flown length (range 0.0 .. 1.0)
+      climb_from: 0.6666666666666666
+      # length along the corridor over which a step or the climb is flown [m] (range 0.05 .. 20.0)
+      transition_m: 1.0
+      # in the corridor phase, replace the odometry's lateral and vertical position by the vision's offsets (the mocap flight); false when the observer fuses the vision
+      vision_offsets: true
     # control tick rate [Hz] (range 1.0 .. 1000.0)
     rate_hz: 200.0
     # also tick as soon as new odometry arrives (lowest latency; the timer keeps running)

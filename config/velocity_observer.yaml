@@ -12,6 +12,8 @@ velocity_observer:
     jump_gate_m: 0.3
     # this many rejected poses in a row re-initialise at the next one (range 1 .. 1000)
     max_rejections: 5
+    # a pose beyond jump_gate_m is still taken within this many sigmas of the prediction (the along-corridor position is uncertain after flying on vision); 0 = jump_gate_m only (range 0.0 .. 100.0)
+    gate_sigma: 0.0
     kalman:
       # motion model: cv (constant velocity) or ca (constant acceleration) (one of: cv, ca)
       model: ca
@@ -47,6 +49,10 @@ velocity_observer:
       attitude_source: command
       # time from a command's reception to its effect on the vehicle [s] (range 0.0 .. 0.5)
       delay_s: 0.0
+      # a command arriving within this of the previous one replaces it (fewer segments to integrate when commands come faster than they change) [s] (range 0.0 .. 0.1)
+      min_spacing_s: 0.0
+      # the tilt follows the commanded roll and pitch through a first-order lag of this time constant (the flight controller's attitude loop; the thrust is taken as it comes) [s] (range 0.0 .. 1.0)
+      attitude_lag_s: 0.0
       # a command older than this no longer counts as the input [s] (range 0.001 .. 10.0)
       timeout_s: 0.1
       # thrust accelerations below this (on the ground, idling) leave the input unused [m/s^2] (range 0.0 .. 100.0)
@@ -62,6 +68,23 @@ velocity_observer:
       max_age_s: 0.3
       # without a pose for this long, offsets advance the estimate's time themselves [s] (range 0.001 .. 5.0)
       mocap_timeout_s: 0.05
+      # the vision's stamps are this much later than the images' capture (a network camera is stamped on reception: the sim's video link about 0.09 s); subtracted [s] (range 0.0 .. 1.0)
+      stamp_delay_s: 0.0
+      # 1-sigma uncertainty of the vision's stamps: each measurement's noise grows by the motion in that time (velocity x jitter) [s] (range 0.0 .. 1.0)
+      stamp_jitter_s: 0.0
+      # what the vision gives: offsets (/vision/corridor_offset: y_r, z_r) or odometry (/vision/odometry: y, z, yaw and the distance travelled along the corridor) (one of: offsets, odometry)
+      input: offsets
+      odometry:
+        # vision measurements further than this many sigmas from the prediction are rejected (range 1.0 .. 100.0)
+        gate_sigma: 4.0
+        # noise of the visual odometry's distance relative to its current keyframe, 1 sigma [m] (range 1e-05 .. 10.0)
+        odometry_noise_m: 0.006
+        # a jump of the odometry's variance beyond this means it restarted (its offset is forgotten) [m^2] (range 0.001 .. 1000000000.0)
+        restart_variance_m2: 1.0
+        # rejections of one quantity in a row before its variance is widened to converge onto the vision (range 1 .. 10000)
+        max_rejections: 10
+        # fuse the vision's yaw in the heading filter
+        fuse_yaw: true
       corridor:
         # corridor entrance centre (on the centre line, mid-height) in the world [m]
         origin_m: [4.0, 0.0, 1.25]
@@ -73,6 +96,22 @@ velocity_observer:
         width_m: 2.0
         # corridor height [m] (range 0.3 .. 50.0)
         height_m: 2.5
+    heading:
+      # mocap yaw noise, 1 sigma [rad] (range 1e-06 .. 1.0)
+      mocap_noise_rad: 0.003
+      # yaw-rate error density while the commanded yaw rate is the input [rad/s/sqrt(Hz)] (range 1e-06 .. 10.0)
+      input_noise_rad_s_rthz: 0.01
+      # yaw-rate density without a usable command [rad/s/sqrt(Hz)] (range 1e-06 .. 10.0)
+      no_input_noise_rad_s_rthz: 0.3
+      # yaw uncertainty before any yaw measurement [rad] (range 1e-06 .. 10.0)
+      initial_std_rad: 0.5
+    reacquire:
+      # a pose after this long without one, while the vision kept the estimate, is a re-acquisition [s] (range 0.01 .. 600.0)
+      after_s: 1.0
+      # time constant of the blend: the poses' noise starts `inflation` times the estimate's variance and decays with it [s] (range 0.0 .. 60.0)
+      blend_s: 1.0
+      # initial pose variance / the estimate's position variance at re-acquisition (range 1.0 .. 1000000.0)
+      inflation: 100.0
     body:
       # position of base_link's origin in the tracked object's frame [m]
       translation_m: [0.0, 0.0, 0.0]
@@ -92,3 +131,5 @@ velocity_observer:
     predict_after_s: 0.03
     # rate of the predictions in a drop-out [Hz] (range 1.0 .. 1000.0)
     predict_rate_hz: 100.0
+    # on the vision alone, predict at most this far past the newest camera frame (/vision/rotation, every frame with a Manhattan frame): a lagging camera holds the commands' stamps back, and a lockstep sim with them; 0 = to now [s] (range 0.0 .. 5.0)
+    vision_lead_s: 0.0

@@ -27,6 +27,8 @@ NODES: tuple[NodeSpec, ...] = (
     NodeSpec("camera_node", "camera ingestion: V4L2, network stream, video file or images"),
     NodeSpec("vanishing_point_node", "line segments, vanishing points and camera rotation"),
     NodeSpec("corridor_pose_node", "principal corridor lines and lateral/vertical offset"),
+    NodeSpec("visual_odometry_node", "tracked corners on the corridor's planes -> distance "
+             "along it, attitude and offsets of base_link"),
     NodeSpec("mocap_bridge", "Vicon UDP object stream -> per-object PoseStamped"),
     NodeSpec("velocity_observer", "mocap pose -> position/velocity (observer or Kalman)"),
     NodeSpec("position_controller", "200 Hz position control -> attitude/thrust command"),

@@ -31,6 +31,8 @@ nodes:
     params_files: [vanishing_point_node.yaml]
   - node: corridor_pose_node
     params_files: [corridor_pose_node.yaml]
+  - node: visual_odometry_node   # the camera's distance along the corridor (vision-only flight)
+    params_files: [visual_odometry_node.yaml]
   - node: mocap_bridge
     params_files: [mocap_bridge.yaml]
     parameters:

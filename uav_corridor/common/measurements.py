@@ -33,6 +33,28 @@ class CorridorOffsetMeasurement:
 
 
 @dataclass(frozen=True)
+class CorridorOdometryMeasurement:
+    """base_link's pose in the corridor frame from the camera alone (visual_odometry_node).
+
+    `travelled_m`: the along-corridor displacement since the odometry started (visual
+    odometry: it drifts; `travelled_var_m2` is its variance, which jumps by a large amount
+    when the odometry lost its tracks and restarted); `y_m`, `z_m`: the lateral and vertical
+    position (from the vision's offsets), 1-sigma `position_std_m`; `orientation_xyzw`:
+    base_link in the corridor frame (from the vanishing-point rotation and the camera's
+    mount), 1-sigma `attitude_std_rad` per axis.
+    """
+
+    stamp_s: float
+    travelled_m: float
+    travelled_var_m2: float
+    y_m: float
+    z_m: float
+    position_std_m: tuple[float, float]
+    orientation_xyzw: np.ndarray  # (4,) base_link -> corridor
+    attitude_std_rad: float
+
+
+@dataclass(frozen=True)
 class StateEstimate:
     """Position, velocity (and acceleration) estimate of the body, all in the world frame."""
 
@@ -43,3 +65,4 @@ class StateEstimate:
     position_cov: np.ndarray  # (3, 3) m^2
     velocity_cov: np.ndarray  # (3, 3) (m/s)^2
     acceleration_m_s2: np.ndarray | None = None
+    orientation_cov: np.ndarray | None = None  # (3, 3) rad^2 about x, y, z (None: unknown)

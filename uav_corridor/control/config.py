@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from uav_corridor.control.laws import Limits, PidGains, SlidingModeGains
+from uav_corridor.control.plan import CorridorPlanConfig
 from uav_corridor.util.config import param
 
 LAWS = ("pid", "sliding_mode")
@@ -72,6 +73,11 @@ class FailsafeConfig:
     recover: bool = param(True, "hover again when odometry comes back")
     vision_timeout_s: float = param(0.2, "corridor offsets older than this are ignored",
                                     min=0.01, unit="s")
+    velocity_decay_s: float = param(
+        0.0, "in the level hold, brake the last velocity estimate as if it decayed to zero "
+        "with this time constant (commanded acceleration -v0/tau exp(-t/tau)): no position "
+        "left (vision lost in the corridor), the vehicle stops instead of coasting; 0 = "
+        "level", min=0.0, max=10.0, unit="s")
     resume_in_flight: bool = param(
         True, "a controller (re)started while its first fresh odometry shows the vehicle in "
         "the air (above mission.touchdown_height_m, or faster than touchdown_speed_m_s) "
@@ -105,6 +111,7 @@ class ControllerConfig:
     mission: MissionConfig = field(default_factory=MissionConfig)
     failsafe: FailsafeConfig = field(default_factory=FailsafeConfig)
     not_flying: NotFlyingConfig = field(default_factory=NotFlyingConfig)
+    plan: CorridorPlanConfig = field(default_factory=CorridorPlanConfig)
 
 
 def vehicle_of_platform(platform: str) -> VehicleConfig:

@@ -244,6 +244,7 @@ class PositionController(ControllerRequests):
         p = self.state.position_m
         off = self._offset
         if self.phase is not Phase.CORRIDOR or off is None or \
+                not self.config.plan.vision_offsets or \
                 now_s - off[2] > self.config.failsafe.vision_timeout_s:
             return p
         g = self.corridor
@@ -350,6 +351,8 @@ class PositionController(ControllerRequests):
         self._interrupted = (self.phase, self.reference) \
             if self.phase.airborne and self.reference is not None else None
         self._failsafe_start_s = now_s
+        self._failsafe_velocity = self.state.velocity_m_s if self.state is not None and \
+            self.phase.airborne else (0.0, 0.0, 0.0)
         self._watch(False)
         self._enter(Phase.FAILSAFE)
 
@@ -377,5 +380,20 @@ class PositionController(ControllerRequests):
             thrust, what = hover, TickReason.FAILSAFE_HOLD
         else:
             thrust, what = hover * fs.descent_thrust_ratio, TickReason.FAILSAFE_DESCENT
-        cmd = AttitudeThrustCommand(now_s, 0.0, 0.0, 0.0, thrust, True)
+        roll = pitch = 0.0
+        if fs.velocity_decay_s > 0 and elapsed < fs.hold_s and self.state is not None:
+            roll, pitch = self._braking(elapsed, fs.velocity_decay_s)
+        cmd = AttitudeThrustCommand(now_s, roll, pitch, 0.0, thrust, True)
         return self._result(cmd, None, reason or what)
+
+    _failsafe_velocity: Vec3 = (0.0, 0.0, 0.0)
+
+    def _braking(self, elapsed_s: float, tau_s: float) -> tuple[float, float]:
+        """Tilt that brakes the last velocity estimate v0 as v0 exp(-t/tau) would: the
+        horizontal acceleration -v0/tau exp(-t/tau) (its integral is -v0)."""
+        assert self.state is not None
+        k = -math.exp(-elapsed_s / tau_s) / tau_s
+        v0 = self._failsafe_velocity
+        out = thrust_and_attitude((k * v0[0], k * v0[1], 0.0), self.state.yaw_rad,
+                                  self.max_accel_m_s2, self.config.limits)
+        return out.roll_rad, out.pitch_rad

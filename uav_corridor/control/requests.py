@@ -12,6 +12,13 @@ from uav_corridor.common.corridor import CorridorGeometry
 from uav_corridor.control.config import ControllerConfig
 from uav_corridor.control.laws import Law
 from uav_corridor.control.phases import NotFlyingCause, Phase, Reply, State
+from uav_corridor.control.plan import (
+    AT_END_M,
+    CorridorPlan,
+    PlanReference,
+    corridor_plan,
+    plan_legs,
+)
 from uav_corridor.control.reference import (
     Reference,
     ReferenceKind,
@@ -36,6 +43,9 @@ class ControllerRequests:
     not_flying_cause: NotFlyingCause | None
     _yaw_hold: float
     _touchdown_since_s: float | None
+    plan: CorridorPlan | None = None
+    _plan_home_x: float = 0.0
+    _plan_back = False
 
     def _resolve_start(self, now_s: float) -> bool:
         raise NotImplementedError
@@ -131,6 +141,8 @@ class ControllerRequests:
     def follow_corridor(self, now_s: float) -> Reply:
         if not self._can_fly():
             return Reply(False, f"cannot follow the corridor: phase is {self.phase.value}")
+        if self.config.plan.shape == "offsets":
+            return self._follow_plan(now_s)
         m = self.config.mission
         here = self._setpoint_or_state(now_s)
         ref = corridor_centre_line(self.corridor, here, now_s, m.corridor_speed_m_s,
@@ -143,6 +155,26 @@ class ControllerRequests:
         self._enter(Phase.CORRIDOR)
         x_end = self.corridor.length_m - m.corridor_end_margin_m
         return Reply(True, f"following the corridor to x = {x_end:.1f} m (corridor frame)")
+
+    def _follow_plan(self, now_s: float) -> Reply:
+        """The plan (`control.plan`): in to its far end, or, from there, back to where the
+        way in started; the heading stays along the corridor (the vehicle reverses)."""
+        m, g = self.config.mission, self.corridor
+        here = self._setpoint_or_state(now_s)
+        start = g.to_corridor(here)
+        if self.plan is None or (not self._plan_back and start[0] <= self._plan_home_x
+                                 + AT_END_M) or start[0] < min(self._plan_home_x, 0.0) - 1.0:
+            self.plan = corridor_plan(g, self.config.plan, start)  # a new way in from here
+            self._plan_home_x, self._plan_back = float(start[0]), False
+        x_from, x_to, self._plan_back = plan_legs(g, self.plan, here, self._plan_home_x,
+                                                  self._plan_back)
+        self.reference = PlanReference(g, self.plan, x_from, x_to, now_s,
+                                       m.corridor_speed_m_s, m.max_accel_m_s2)
+        self._yaw_hold = g.yaw_rad
+        self._enter(Phase.CORRIDOR)
+        way = "in" if x_to > x_from else "back"
+        return Reply(True, f"flying the corridor plan {way} to x = {x_to:.1f} m (corridor "
+                     "frame)")
 
     def _can_fly(self) -> bool:
         return self.phase in (Phase.HOVER, Phase.WAYPOINTS, Phase.CORRIDOR, Phase.TAKEOFF)

@@ -7,7 +7,12 @@ time going backwards by more than `backwards_reset_s` (a bag loop or a sim reset
 gaps longer than `max_gap_s` (restart at the next pose), innovations beyond `jump_gate_m`
 (dropped; `max_rejections` in a row mean the body really is there: restart at it), NaN/inf
 (InvalidMeasurementError), the known input (the commanded acceleration, piecewise constant
-between commands) and the vision corridor offsets as a lateral/vertical position measurement.
+between commands) and the vision: the corridor offsets as a lateral/vertical position
+measurement (`vision.input: offsets`), or the camera's corridor pose (`odometry`: lateral and
+vertical position, the visual odometry's distance along the corridor, the yaw; see
+`vision_fusion`), with a heading filter (`heading`) fed by the mocap and vision yaw and the
+commanded yaw rate. Poses coming back after the vision alone flew the vehicle are blended
+in (`reacquire`) rather than snapping the estimate onto them.
 All positions are those of base_link: the tracked object's pose is moved to it by the
 `body` offset first. Frames: world = REP-103 ENU; base_link = FLU.
 """
@@ -15,91 +20,40 @@ All positions are those of base_link: the tracked object's pose is moved to it b
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.common.command import AttitudeThrustCommand
-from uav_corridor.common.corridor import CorridorParams
 from uav_corridor.common.measurements import (
+    CorridorOdometryMeasurement,
     CorridorOffsetMeasurement,
     PoseMeasurement,
     StateEstimate,
 )
-from uav_corridor.estimation.kalman import KalmanBackend, KalmanConfig
+from uav_corridor.estimation.config import (  # noqa: F401 - re-exported
+    BodyOffsetConfig,
+    EstimatorConfig,
+    ReacquireConfig,
+    VisionFusionConfig,
+)
+from uav_corridor.estimation.heading import HeadingFilter
+from uav_corridor.estimation.kalman import KalmanBackend
 from uav_corridor.estimation.known_input import (
     CommandHistory,
-    KnownInputConfig,
     acceleration_from_attitude,
     commanded_acceleration,
 )
-from uav_corridor.estimation.observer import ObserverBackend, ObserverConfig
+from uav_corridor.estimation.observer import ObserverBackend
 from uav_corridor.estimation.types import (
     EstimatorConfigError,
     Event,
     InvalidMeasurementError,
     Step,
 )
-from uav_corridor.util.config import param
-
-
-@dataclass(frozen=True)
-class VisionFusionConfig:
-    enabled: bool = param(False, "fuse the vision corridor offsets as a lateral/vertical "
-                                 "position measurement (kalman only)")
-    offset_noise: float = param(0.05, "noise of y_r and z_r, 1 sigma, as a fraction of the "
-                                      "half width / half height", min=1e-4, max=1.0)
-    gate_m: float = param(0.5, "offsets further than this from the estimate are rejected",
-                          min=0.01, max=10.0, unit="m")
-    max_age_s: float = param(0.3, "offsets older than this behind the estimate are dropped",
-                             min=0.0, max=5.0, unit="s")
-    mocap_timeout_s: float = param(
-        0.05, "without a pose for this long, offsets advance the estimate's time themselves",
-        min=0.001, max=5.0, unit="s")
-    corridor: CorridorParams = field(default_factory=CorridorParams)
-
-
-@dataclass(frozen=True)
-class BodyOffsetConfig:
-    """base_link relative to the tracked mocap object (identity when they coincide)."""
-
-    translation_m: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0), "position of base_link's origin in the tracked object's frame",
-        unit="m")
-    rotation_xyzw: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0, 1.0), "orientation of base_link in the tracked object's frame")
-
-    def __post_init__(self) -> None:
-        if len(self.translation_m) != 3 or len(self.rotation_xyzw) != 4:
-            raise EstimatorConfigError("body translation_m needs 3 values, rotation_xyzw 4")
-        if not math.isclose(float(np.linalg.norm(self.rotation_xyzw)), 1.0, abs_tol=1e-3):
-            raise EstimatorConfigError("body rotation_xyzw must be a unit quaternion")
-
-    @property
-    def identity(self) -> bool:
-        return not any(self.translation_m) and tuple(self.rotation_xyzw) == (0.0, 0.0, 0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    method: str = param("kalman", "estimator: kalman (filterpy) or observer (Luenberger)",
-                        choices=("kalman", "observer"))
-    max_gap_s: float = param(0.5, "predict through gaps up to this; longer: re-initialise",
-                             min=0.001, max=10.0, unit="s")
-    backwards_reset_s: float = param(
-        0.1, "a stamp this much older than the last one means time restarted (reset); "
-             "less is dropped as out of order", min=0.0, max=1e6, unit="s")
-    jump_gate_m: float = param(0.3, "poses further than this from the prediction are rejected",
-                               min=0.001, max=100.0, unit="m")
-    max_rejections: int = param(5, "this many rejected poses in a row re-initialise at the "
-                                   "next one", min=1, max=1000)
-    kalman: KalmanConfig = field(default_factory=KalmanConfig)
-    observer: ObserverConfig = field(default_factory=ObserverConfig)
-    command: KnownInputConfig = field(default_factory=KnownInputConfig)
-    vision: VisionFusionConfig = field(default_factory=VisionFusionConfig)
-    body: BodyOffsetConfig = field(default_factory=BodyOffsetConfig)
+from uav_corridor.estimation.vision_fusion import OdometryFusion
 
 
 def _checked_pose(m: PoseMeasurement) -> tuple[float, np.ndarray, np.ndarray]:
@@ -123,8 +77,10 @@ class VelocityEstimator:
         if self.config.vision.enabled and self.config.method != "kalman":
             raise EstimatorConfigError("vision fusion needs method kalman (the observer has "
                                        "no measurement covariance to weigh it)")
-        self.commands = CommandHistory(self.config.command)
+        self.commands = CommandHistory(self.config.command, max_len=1024)
         corridor = self.config.vision.corridor.geometry()
+        self.fusion = OdometryFusion(self.config.vision.odometry, corridor) \
+            if self.config.vision.enabled and self.config.vision.input == "odometry" else None
         self._vision_rows = corridor.world_from_corridor()[:, 1:3].T  # corridor y, z in world
         self._vision_origin = self._vision_rows @ np.asarray(corridor.origin_m, float)
         self._vision_scale = np.array([corridor.half_width_m, corridor.half_height_m])
@@ -138,14 +94,21 @@ class VelocityEstimator:
     def reset(self) -> None:
         """Forget everything (the next pose initialises)."""
         self.backend: KalmanBackend | ObserverBackend = (
-            KalmanBackend(self.config.kalman) if self.config.method == "kalman"
-            else ObserverBackend(self.config.observer))
+            KalmanBackend(self.config.kalman, 1 if self.fusion else 0)
+            if self.config.method == "kalman" else ObserverBackend(self.config.observer))
+        self.heading = HeadingFilter(self.config.heading)
+        if self.fusion is not None:
+            self.fusion.reset()
         self._t_s: float | None = None
         self._t_pose_s: float | None = None
+        self._t_vision_s: float | None = None
+        self._pose_arrival_s: float | None = None
         self._orientation = np.array([0.0, 0.0, 0.0, 1.0])
         self._yaw_rad = 0.0
         self._rejections = 0
         self._last_input: np.ndarray | None = None
+        self._yaw_rate = 0.0  # the commanded yaw rate of the last prediction
+        self._blend: tuple[float, float, float] | None = None  # (t0, position var, yaw var)
 
     @property
     def initialised(self) -> bool:
@@ -156,6 +119,18 @@ class VelocityEstimator:
         """Whether the last prediction used the command input."""
         return self._last_input is not None
 
+    def mode(self, now_s: float | None = None) -> str:
+        """What holds the position at `now_s` (the clock of the `arrival_s` given with the
+        measurements; default: the estimate's time): "mocap" (a pose arrived within
+        `vision.mocap_timeout_s`), "vision" (the camera alone) or "" (nothing yet)."""
+        if self._t_s is None:
+            return ""
+        now = self._t_s if now_s is None else now_s
+        if self._pose_arrival_s is not None and now - self._pose_arrival_s <= \
+                self.config.vision.mocap_timeout_s:
+            return "mocap"
+        return "vision" if self._t_vision_s is not None else ""
+
     def estimate(self) -> StateEstimate:
         if self._t_s is None:
             raise EstimatorConfigError("no estimate before the first pose")
@@ -163,8 +138,24 @@ class VelocityEstimator:
         accel = b.acceleration_state()
         if self._last_input is not None:
             accel = self._last_input + (0.0 if accel is None else accel)
-        return StateEstimate(self._t_s, b.position(), b.velocity(), self._orientation.copy(),
-                             b.position_cov(), b.velocity_cov(), accel)
+        orientation, orientation_cov = self._orientation.copy(), None
+        if self.fusion is not None:
+            orientation, orientation_cov = self._fused_orientation()
+        return StateEstimate(self._t_s, b.position(), b.velocity(), orientation,
+                             b.position_cov(), b.velocity_cov(), accel, orientation_cov)
+
+    def _fused_orientation(self) -> tuple[np.ndarray, np.ndarray]:
+        """Roll and pitch of the newest attitude (mocap or vision), the filtered yaw."""
+        assert self.fusion is not None
+        source = self._orientation
+        if self.fusion.attitude_xyzw is not None and (
+                self._t_pose_s is None or self.fusion.attitude_stamp_s > self._t_pose_s):
+            source = self.fusion.attitude_xyzw
+        _yaw, pitch, roll = Rotation.from_quat(source).as_euler("ZYX")
+        quat = Rotation.from_euler("ZYX", [self.heading.yaw_rad, pitch, roll]).as_quat()
+        attitude_var = self.fusion.attitude_var if source is not self._orientation else \
+            self.config.heading.mocap_noise_rad ** 2
+        return quat, np.diag([attitude_var, attitude_var, self.heading.variance])
 
     def predicted(self, stamp_s: float) -> StateEstimate | None:
         """The estimate predicted forward to `stamp_s` (with the command input when on),
@@ -173,13 +164,24 @@ class VelocityEstimator:
         `max_gap_s` after it (the next pose will re-initialise then)."""
         if self._t_s is None or not self._t_s < stamp_s <= self._t_s + self.config.max_gap_s:
             return None
-        saved = self.backend, self._t_s, self._last_input
-        self.backend = copy.deepcopy(self.backend)
+        kf = self.backend.kf if isinstance(self.backend, KalmanBackend) else None
+        saved = (self._t_s, self._last_input, self._yaw_rate, self.heading.kf.x.copy(),
+                 self.heading.kf.P.copy())
+        backend = None
+        if kf is not None:
+            arrays = kf.x.copy(), kf.P.copy()
+        else:
+            backend, self.backend = self.backend, copy.deepcopy(self.backend)
         try:
             self._predict_to(stamp_s)
             return self.estimate()
         finally:
-            self.backend, self._t_s, self._last_input = saved
+            self._t_s, self._last_input, self._yaw_rate = saved[:3]
+            self.heading.kf.x, self.heading.kf.P = saved[3], saved[4]
+            if kf is not None:
+                kf.x, kf.P = arrays
+            else:
+                self.backend = backend  # type: ignore[assignment]
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -187,8 +189,11 @@ class VelocityEstimator:
         """A command received at `receive_s` (same clock as the pose stamps)."""
         self.commands.add(cmd, receive_s)
 
-    def add_pose(self, m: PoseMeasurement) -> Step:
+    def add_pose(self, m: PoseMeasurement, arrival_s: float | None = None) -> Step:
+        """A pose; `arrival_s`: when it arrived (a clock that may differ from the stamps':
+        the node's), which decides when the vision takes over (default: its stamp)."""
         stamp, position, quat = _checked_pose(m)
+        self._pose_arrival_s = stamp if arrival_s is None else arrival_s
         position, quat = self._to_body(position, quat)
         if self._t_s is None:
             return self._initialise(stamp, position, quat, Event.INITIALISED)
@@ -202,17 +207,59 @@ class VelocityEstimator:
             return self._initialise(stamp, position, quat, Event.RESET_TIME_BACKWARDS)
         if dt > self.config.max_gap_s:
             return self._initialise(stamp, position, quat, Event.REINITIALISED_GAP)
+        reacquired = self._reacquiring(stamp)
         self._predict_to(stamp)
-        if np.linalg.norm(position - self.backend.predicted_position()) > self.config.jump_gate_m:
+        inflation = self._blend_variance(stamp)
+        if self._jumped(position, inflation):
             self._rejections += 1
             if self._rejections >= self.config.max_rejections:
                 return self._initialise(stamp, position, quat, Event.REINITIALISED_JUMP)
             return Step(Event.REJECTED_JUMP)
         self._rejections = 0
-        self.backend.update_position(position)
-        self._set_orientation(quat)
+        if inflation[0] > 0 and isinstance(self.backend, KalmanBackend):
+            r = np.eye(3) * (self.config.kalman.position_noise_m ** 2 + inflation[0])
+            self.backend.update_h(self.backend.kf.H, position, r)
+        else:
+            self.backend.update_position(position)
+        self._set_orientation(quat, inflation[1])
         self._t_pose_s = stamp
-        return Step(Event.UPDATED, self.estimate())
+        return Step(Event.UPDATED, self.estimate(), (Event.REACQUIRED,) if reacquired else ())
+
+    def _reacquiring(self, stamp: float) -> bool:
+        """A pose after `reacquire.after_s` without one while the vision kept the estimate:
+        start blending it in (the error is the variance the vision left)."""
+        c = self.config.reacquire
+        if self.fusion is None or self._t_pose_s is None or self._t_vision_s is None or \
+                stamp - self._t_pose_s < c.after_s or self._t_vision_s <= self._t_pose_s:
+            return False
+        position_var = float(np.max(np.linalg.eigvalsh(self.backend.position_cov())))
+        self._blend = (stamp, position_var * c.inflation, self.heading.variance * c.inflation)
+        return True
+
+    def _blend_variance(self, stamp: float) -> tuple[float, float]:
+        """Extra variance of the pose's position and yaw while a re-acquisition blends."""
+        if self._blend is None:
+            return 0.0, 0.0
+        t0, position_var, yaw_var = self._blend
+        tau = self.config.reacquire.blend_s
+        decay = math.exp(-(stamp - t0) / tau) if tau > 0 else 0.0
+        if decay * position_var < self.config.kalman.position_noise_m ** 2:
+            self._blend = None
+            return 0.0, 0.0
+        return decay * position_var, decay * yaw_var
+
+    def _jumped(self, position: np.ndarray, inflation: tuple[float, float]) -> bool:
+        """Beyond `jump_gate_m` of the prediction, and (with `gate_sigma`) beyond that many
+        sigmas of it."""
+        backend = self.backend
+        innovation = position - backend.predicted_position()
+        if np.linalg.norm(innovation) <= self.config.jump_gate_m:
+            return False
+        if self.config.gate_sigma <= 0 or not isinstance(backend, KalmanBackend):
+            return True
+        r = np.eye(3) * (self.config.kalman.position_noise_m ** 2 + inflation[0])
+        return backend.mahalanobis2(backend.kf.H, position, r) > \
+            self.config.gate_sigma ** 2 * 3
 
     def add_corridor_offset(self, m: CorridorOffsetMeasurement) -> Step:
         """Fuse vision offsets (y_r, z_r) as the lateral/vertical position in the corridor.
@@ -245,6 +292,37 @@ class VelocityEstimator:
         backend.update_linear(self._vision_rows, z, vision.offset_noise * self._vision_scale)
         return Step(Event.VISION_FUSED, self.estimate() if advance else None)
 
+    def add_vision_odometry(self, m: CorridorOdometryMeasurement,
+                            arrival_s: float | None = None) -> Step:
+        """Fuse the camera's corridor pose (`vision.input: odometry`): y, z, the distance
+        travelled and the yaw (`vision_fusion`). An image older than the estimate (poses are
+        arriving) is compared with the state moved back to its stamp; without poses for
+        `mocap_timeout_s` it advances the estimate to its own stamp and the step carries an
+        estimate to publish."""
+        vision = self.config.vision
+        if self.fusion is None or not isinstance(self.backend, KalmanBackend):
+            raise EstimatorConfigError("vision odometry fusion needs vision.enabled, "
+                                       "vision.input odometry and method kalman")
+        if not math.isfinite(m.stamp_s):
+            raise InvalidMeasurementError("non-finite vision odometry stamp")
+        if vision.stamp_delay_s > 0:
+            m = dataclasses.replace(m, stamp_s=m.stamp_s - vision.stamp_delay_s)
+        if self._t_s is None or m.stamp_s < self._t_s - vision.max_age_s:
+            return Step(Event.VISION_STALE)
+        advance = m.stamp_s > self._t_s and self.mode(
+            m.stamp_s if arrival_s is None else arrival_s) != "mocap"
+        if advance and m.stamp_s - self._t_s > self.config.max_gap_s:
+            return Step(Event.VISION_STALE)  # nothing to predict from: wait for a pose
+        if advance:
+            self._predict_to(m.stamp_s)
+        lag = self._t_s - m.stamp_s
+        events = self.fusion.update(self.backend, self.heading, m, lag, self._last_input,
+                                    self._yaw_rate, vision.stamp_jitter_s)
+        self._t_vision_s = max(m.stamp_s, self._t_vision_s or -math.inf)
+        main = Event.VISION_FUSED if Event.VISION_FUSED in events else events[0]
+        return Step(main, self.estimate() if advance else None,
+                    tuple(e for e in events if e is not main))
+
     # --- internals ---------------------------------------------------------------------------
 
     def _to_body(self, position: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -254,10 +332,13 @@ class VelocityEstimator:
         return (position + world_from_object.apply(self._body_t),
                 (world_from_object * self._body_q).as_quat())
 
-    def _set_orientation(self, quat: np.ndarray) -> None:
+    def _set_orientation(self, quat: np.ndarray, extra_yaw_var: float = 0.0) -> None:
         self._orientation = quat
         x, y, z, w = quat
         self._yaw_rad = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        if self.fusion is not None:
+            std = math.sqrt(self.config.heading.mocap_noise_rad ** 2 + extra_yaw_var)
+            self.heading.update(self._yaw_rad, std)
 
     def _initialise(self, stamp: float, position: np.ndarray, quat: np.ndarray,
                     event: Event) -> Step:
@@ -265,13 +346,22 @@ class VelocityEstimator:
         self._t_s = self._t_pose_s = stamp
         self._rejections = 0
         self._last_input = None
+        self._blend = None
+        if self.fusion is not None:
+            self.heading.initialised = False
+            self.fusion.reset()
         self._set_orientation(quat)
         return Step(event, self.estimate())
 
     def _predict_to(self, stamp: float) -> None:
         assert self._t_s is not None
+        held = self.commands.segments(self._t_s, stamp)
+        if self.fusion is not None:
+            rates = [(d, None if cmd is None else cmd.yaw_rate_rad_s) for d, cmd in held]
+            self.heading.predict(rates)
+            self._yaw_rate = rates[-1][1] or 0.0 if rates else 0.0
         segments = [(duration, None if cmd is None else self._input_accel(cmd))
-                    for duration, cmd in self.commands.segments(self._t_s, stamp)]
+                    for duration, cmd in held]
         self.backend.predict(stamp - self._t_s, segments)
         self._last_input = segments[-1][1] if segments else None
         self._t_s = stamp
@@ -281,5 +371,6 @@ class VelocityEstimator:
         if c.attitude_source == "mocap":
             return acceleration_from_attitude(self._orientation, cmd.thrust,
                                               c.max_thrust_accel_m_s2, c.gravity_m_s2)
-        return commanded_acceleration(cmd, self._yaw_rad, c.max_thrust_accel_m_s2,
-                                      c.gravity_m_s2)
+        yaw = self.heading.yaw_rad if self.fusion is not None and self.heading.initialised \
+            else self._yaw_rad
+        return commanded_acceleration(cmd, yaw, c.max_thrust_accel_m_s2, c.gravity_m_s2)

@@ -13,7 +13,10 @@ noise is continuous white noise on the highest derivative (acceleration for cv, 
 ca), discretised for the true dt (filterpy `Q_continuous_white_noise`), with a smaller
 density while the input is used (weighted by the share of the interval it was used).
 Mocap measures p with isotropic noise; the vision corridor offsets measure two linear
-combinations of p (`update_linear`). With the input, the interval is propagated in one
+combinations of p (`update_linear`); any other linear measurement of the state goes through
+`update_h` (with `mahalanobis2` for its gate). `extra_states` appends states that stay
+constant between measurements (random walks: the visual odometry's offset along the
+corridor), after the motion model's. With the input, the interval is propagated in one
 step with the exact piecewise-constant input response (`models.input_response`).
 """
 
@@ -76,14 +79,16 @@ def _per_axis_to_3d(block: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8192)
-def _transition(order: int, dt_us: int) -> tuple[np.ndarray, np.ndarray]:
-    """F and Q (for unit noise density) of the 3-axis model over dt_us microseconds, cached:
-    the stream's dt takes a few thousand distinct values, and filterpy's Q costs more than
-    the rest of an update."""
+def _transition(order: int, dt_us: int, extra: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """F and Q (for unit noise density) of the 3-axis model over dt_us microseconds (and
+    `extra` constant states), cached: the stream's dt takes a few thousand distinct values,
+    and filterpy's Q costs more than the rest of an update."""
     dt_s = dt_us * 1e-6
     phi, _ = integrator_chain(order, dt_s)
-    f = _per_axis_to_3d(phi)
-    q = _per_axis_to_3d(Q_continuous_white_noise(order, dt_s, 1.0))
+    n = 3 * order
+    f, q = np.eye(n + extra), np.zeros((n + extra, n + extra))
+    f[:n, :n] = _per_axis_to_3d(phi)
+    q[:n, :n] = _per_axis_to_3d(Q_continuous_white_noise(order, dt_s, 1.0))
     f.setflags(write=False)
     q.setflags(write=False)
     return f, q
@@ -92,13 +97,18 @@ def _transition(order: int, dt_us: int) -> tuple[np.ndarray, np.ndarray]:
 class KalmanBackend:
     """The filter itself; `estimation.estimator.VelocityEstimator` does the bookkeeping."""
 
-    def __init__(self, config: KalmanConfig) -> None:
+    #: variance of an extra state before anything measured it
+    UNKNOWN_VARIANCE = 1e6
+
+    def __init__(self, config: KalmanConfig, extra_states: int = 0) -> None:
         self.config = config
         self.order = config.order
-        self.kf = KalmanFilter(dim_x=3 * self.order, dim_z=3)
-        self.kf.H = np.hstack([_I3, np.zeros((3, 3 * (self.order - 1)))])
+        self.extra = extra_states
+        self.dim = 3 * self.order + extra_states
+        self.kf = KalmanFilter(dim_x=self.dim, dim_z=3)
+        self.kf.H = np.hstack([_I3, np.zeros((3, self.dim - 3))])
         self.kf.R = _I3 * config.position_noise_m ** 2
-        self._identity = np.eye(3 * self.order)
+        self._identity = np.eye(self.dim)
         self._noise_density = {
             False: (config.accel_noise_m_s2_rthz if self.order == 2
                     else config.jerk_noise_m_s3_rthz) ** 2,
@@ -106,25 +116,33 @@ class KalmanBackend:
                    else config.input_jerk_noise_m_s3_rthz) ** 2,
         }
 
-    def initialise(self, position_m: np.ndarray) -> None:
-        x = np.zeros((3 * self.order, 1))
+    def initialise(self, position_m: np.ndarray,
+                   position_var_m2: np.ndarray | None = None) -> None:
+        """State at `position_m`, velocity 0, extra states unknown; the position's variance
+        is the mocap's unless given (3,)."""
+        x = np.zeros((self.dim, 1))
         x[:3, 0] = position_m
         self.kf.x = x
         variances = [self.config.position_noise_m ** 2, self.config.initial_velocity_std_m_s ** 2,
                      self.config.initial_acceleration_std_m_s2 ** 2][:self.order]
-        self.kf.P = np.diag(np.repeat(variances, 3))
+        diag = np.concatenate([np.repeat(variances, 3), np.full(self.extra,
+                                                                self.UNKNOWN_VARIANCE)])
+        if position_var_m2 is not None:
+            diag[:3] = position_var_m2
+        self.kf.P = np.diag(diag)
 
     def predict(self, dt_s: float, segments: Sequence[Segment]) -> None:
         """Propagate by dt_s; `segments` split it where the known input changes."""
-        f, q_unit = _transition(self.order, max(1, round(dt_s * 1e6)))
+        f, q_unit = _transition(self.order, max(1, round(dt_s * 1e6)), self.extra)
         share = input_fraction(segments)
         density = share * self._noise_density[True] + (1 - share) * self._noise_density[False]
         response = input_response(self.order, segments)
         if response is None:
             self.kf.predict(F=f, Q=q_unit * density)
         else:
-            self.kf.predict(u=response.reshape(-1, 1), B=self._identity, F=f,
-                            Q=q_unit * density)
+            u = np.zeros((self.dim, 1))
+            u[:3 * self.order, 0] = response.reshape(-1)
+            self.kf.predict(u=u, B=self._identity, F=f, Q=q_unit * density)
 
     def predicted_position(self) -> np.ndarray:
         return self.kf.x[:3, 0].copy()
@@ -134,11 +152,42 @@ class KalmanBackend:
 
     def update_linear(self, rows: np.ndarray, values: np.ndarray, std: np.ndarray) -> None:
         """Measurement z = rows @ p (rows (k, 3) in the world frame) with per-row 1-sigma std."""
-        h = np.hstack([rows, np.zeros((rows.shape[0], 3 * (self.order - 1)))])
+        h = np.hstack([rows, np.zeros((rows.shape[0], self.dim - 3))])
         self.kf.update(np.reshape(values, (-1, 1)), R=np.diag(np.square(std)), H=h)
 
     def linear_innovation(self, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
         return np.asarray(values, float) - rows @ self.kf.x[:3, 0]
+
+    # --- general linear measurements of the whole state -------------------------------------
+
+    def innovation_h(self, h: np.ndarray, values: np.ndarray) -> np.ndarray:
+        return np.asarray(values, float).reshape(-1) - (h @ self.kf.x).reshape(-1)
+
+    def mahalanobis2(self, h: np.ndarray, values: np.ndarray, r: np.ndarray) -> float:
+        """Squared Mahalanobis distance of measurement z = h x + noise(r) from the state."""
+        nu = self.innovation_h(h, values)
+        s = h @ self.kf.P @ h.T + r
+        return float(nu @ np.linalg.solve(s, nu))
+
+    def update_h(self, h: np.ndarray, values: np.ndarray, r: np.ndarray) -> None:
+        self.kf.update(np.reshape(values, (-1, 1)), R=r, H=h)
+
+    def set_state(self, index: int, value: float, variance: float) -> None:
+        """Set one state, uncorrelated with the others (an extra state restarting)."""
+        self.kf.x[index, 0] = value
+        self.kf.P[index, :] = 0.0
+        self.kf.P[:, index] = 0.0
+        self.kf.P[index, index] = variance
+
+    def add_variance(self, index: int, variance: float) -> None:
+        """Process noise on one state (an extra state's random walk)."""
+        self.kf.P[index, index] += variance
+
+    def state(self, index: int) -> float:
+        return float(self.kf.x[index, 0])
+
+    def variance(self, index: int) -> float:
+        return float(self.kf.P[index, index])
 
     def position(self) -> np.ndarray:
         return self.kf.x[:3, 0].copy()

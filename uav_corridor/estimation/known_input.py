@@ -14,6 +14,7 @@ errors are what the filter's process noise (or its disturbance state) is for.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -43,6 +44,13 @@ class KnownInputConfig:
                    "the measured mocap attitude", choices=("command", "mocap"))
     delay_s: float = param(0.0, "time from a command's reception to its effect on the vehicle",
                            min=0.0, max=0.5, unit="s")
+    min_spacing_s: float = param(0.0, "a command arriving within this of the previous one "
+                                 "replaces it (fewer segments to integrate when commands "
+                                 "come faster than they change)", min=0.0, max=0.1, unit="s")
+    attitude_lag_s: float = param(0.0, "the tilt follows the commanded roll and pitch "
+                                  "through a first-order lag of this time constant (the "
+                                  "flight controller's attitude loop; the thrust is taken as "
+                                  "it comes)", min=0.0, max=1.0, unit="s")
     timeout_s: float = param(0.1, "a command older than this no longer counts as the input",
                              min=0.001, max=10.0, unit="s")
     min_thrust_accel_m_s2: float = param(
@@ -123,10 +131,33 @@ class CommandHistory:
         effective = receive_s + self.config.delay_s
         if self._held and effective < self._held[-1].effective_s:
             self._held.clear()  # clock went backwards (bag loop, sim reset)
+        cmd = self._lagged(cmd, effective)
+        if len(self._held) > 1 and effective - self._held[-1].effective_s < \
+                self.config.min_spacing_s:
+            self._held[-1] = _Held(self._held[-1].effective_s, cmd)  # the newest value
+            return
         self._held.append(_Held(effective, cmd))
 
     def clear(self) -> None:
         self._held.clear()
+        self._tilt = None
+
+    _tilt: tuple[float, float, float] | None = None  # (time, roll, pitch) of the lag filter
+
+    def _lagged(self, cmd: AttitudeThrustCommand, t_s: float) -> AttitudeThrustCommand:
+        """The command with its roll and pitch through the first-order attitude lag (reset
+        to the command on the ground: disarmed or below min thrust)."""
+        tau = self.config.attitude_lag_s
+        if tau <= 0:
+            return cmd
+        if self._usable(cmd) is None or self._tilt is None or t_s < self._tilt[0]:
+            self._tilt = (t_s, cmd.roll_rad, cmd.pitch_rad)
+            return cmd
+        t0, roll, pitch = self._tilt
+        k = 1.0 - math.exp(-(t_s - t0) / tau)
+        roll, pitch = roll + k * (cmd.roll_rad - roll), pitch + k * (cmd.pitch_rad - pitch)
+        self._tilt = (t_s, roll, pitch)
+        return dataclasses.replace(cmd, roll_rad=roll, pitch_rad=pitch)
 
     def segments(self, t0_s: float, t1_s: float
                  ) -> list[tuple[float, AttitudeThrustCommand | None]]:

@@ -29,18 +29,17 @@ def integrator_chain(order: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
 
 def input_response(order: int, segments: Sequence[Segment]) -> np.ndarray | None:
     """State increment (order, 3) the inputs cause over the whole interval, or None if no
-    segment has an input."""
-    total: np.ndarray | None = None
-    remaining = sum(d for d, _ in segments)
-    for duration, accel in segments:
-        remaining -= duration
-        if accel is None:
-            continue
-        phi_rest, _ = integrator_chain(order, max(remaining, 0.0))
-        _, gamma = integrator_chain(order, duration)
-        term = np.outer(phi_rest @ gamma, accel)
-        total = term if total is None else total + term
-    return total
+    segment has an input. Segment i (duration d_i, then r_i left of the interval) adds
+    Phi(r_i) Gamma(d_i) u_i = [d_i^2/2 + r_i d_i, d_i, 0] u_i: one product for all."""
+    used = [(d, a) for d, a in segments if a is not None]
+    if not used:
+        return None
+    durations = np.array([d for d, _ in segments], float)
+    left = durations.sum() - np.cumsum(durations)
+    has = np.array([a is not None for _, a in segments])
+    d, r = durations[has], left[has]
+    coef = np.column_stack([0.5 * d * d + r * d, d, np.zeros_like(d)])[:, :order]
+    return coef.T @ np.array([a for _, a in used], float)
 
 
 def input_fraction(segments: Sequence[Segment]) -> float:

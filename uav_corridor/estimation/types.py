@@ -34,6 +34,12 @@ class Event(enum.Enum):
     VISION_FUSED = "vision_fused"  # corridor offsets incorporated
     VISION_REJECTED = "vision_rejected"  # offsets beyond the gate
     VISION_STALE = "vision_stale"  # offsets older than max_age_s, or before any pose
+    VISION_POSITION_REJECTED = "vision_position_rejected"  # y, z beyond the gate
+    VISION_ODOMETRY_REJECTED = "vision_odometry_rejected"  # distance travelled beyond it
+    VISION_YAW_REJECTED = "vision_yaw_rejected"  # yaw beyond the gate
+    VISION_ODOMETRY_RESTARTED = "vision_odometry_restarted"  # its offset set anew
+    VISION_WIDENED = "vision_widened"  # rejected too often: variance widened, then fused
+    REACQUIRED = "reacquired"  # mocap back after the vision alone: blended in
 
 
 @dataclass(frozen=True)
@@ -43,3 +49,4 @@ class Step:
 
     event: Event
     estimate: StateEstimate | None = None
+    also: tuple[Event, ...] = ()  # further events of the same measurement (counted too)

@@ -37,6 +37,7 @@ class DemoOptions:
     hover_s: float = 4.0
     free_ports: bool = False
     camera_rate_hz: float = 0.0  # 0: the sim's default
+    vision_only: bool = False  # mocap only in the room, the corridor on the camera alone
 
 
 def _deep_update(params: dict[str, Any], dotted: str, value: Any) -> None:
@@ -89,6 +90,9 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
         "bag_recorder": {"output": str(out_dir / "flight"), "all_topics": True,
                          "exclude_regex": BAG_EXCLUDE},
     }
+    if options.vision_only:
+        for node, values in vision_only_parameters(corridor).items():
+            sets.setdefault(node, {}).update(values)
     if options.camera_rate_hz > 0:
         sets["sim_node"]["camera.rate_hz"] = options.camera_rate_hz
         sets["camera_node"] = {"rate_hz": options.camera_rate_hz}
@@ -101,7 +105,28 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
                                      "mavlink_url": f"udpout:127.0.0.1:{mavlink}"})
         sets.setdefault("camera_node", {})["source"] = \
             f"http://127.0.0.1:{video}/stream.mjpg"
-    return with_parameters(base, sets)
+    spec = with_parameters(base, sets)
+    if not options.vision_only:  # mocap everywhere: no visual odometry to run
+        spec = dataclasses.replace(spec, nodes=tuple(
+            n for n in spec.nodes if n.executable != "visual_odometry_node"))
+    return spec
+
+
+def vision_only_parameters(corridor: CorridorGeometry) -> dict[str, dict[str, Any]]:
+    """The vision-only scenario (issue 15): the sim's Vicon covers the room only, the
+    observer fuses the camera's corridor pose, the visual odometry runs."""
+    return {
+        "sim_node": {"room.capture_volume": True},
+        "velocity_observer": {"vision.enabled": True, "vision.input": "odometry",
+                              "vision.stamp_delay_s": 0.09, "vision.stamp_jitter_s": 0.06,
+                              "command.attitude_lag_s": 0.15, "command.min_spacing_s": 0.01,
+                              "gate_sigma": 5.0,
+                              "max_gap_s": 1.5, "vision_lead_s": 0.3},
+        "visual_odometry_node": {"corridor.length_m": corridor.length_m},
+        "position_controller": {"plan.shape": "offsets", "plan.vision_offsets": False,
+                                "plan.transition_m": 2.0, "failsafe.velocity_decay_s": 0.4},
+        "mission_node": {"plan.fly_back": True, "plan.hover_end_s": 3.0},
+    }
 
 
 def with_parameters(spec: GraphSpec, sets: dict[str, dict[str, Any]]) -> GraphSpec:

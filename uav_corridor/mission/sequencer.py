@@ -4,10 +4,13 @@ arm -> take off to the corridor's mid-height in the MOCA room -> hover -> fly al
 corridor holding its centre line -> hover at the end -> land. With `repeat_until_s` (the
 endurance soak) the vehicle instead flies back along its own track to where the first hover
 was, hovers and flies the corridor again, until the mission has run that long since the
-takeoff; then it lands. The sequencer only decides; the mission node calls the controller's
+takeoff; then it lands. With `fly_back` (the vision-only flight, issue 15) the end hover is
+followed by the corridor flown back (a second follow_corridor: the controller's plan
+reverses to where it started, in the room) and a hover there, then the landing. The
+sequencer only decides; the mission node calls the controller's
 services (or, for the way back, publishes the path) and feeds back replies and phases.
 Mission phases (published for the report): preflight, arming, takeoff, hover_start,
-corridor, hover_end, return, landing, done, failed.
+corridor, hover_end, return, corridor_back, hover_back, landing, done, failed.
 
 The controller's phase changes come in as events (`observe_controller`, every message, so
 that none is missed between two updates): a failsafe or a restart of the controller
@@ -35,6 +38,8 @@ class MissionPhase(enum.Enum):
     CORRIDOR = "corridor"
     HOVER_END = "hover_end"
     RETURN = "return"
+    CORRIDOR_BACK = "corridor_back"
+    HOVER_BACK = "hover_back"
     LANDING = "landing"
     DONE = "done"
     FAILED = "failed"
@@ -61,6 +66,9 @@ class MissionPlan:
     repeat_until_s: float = param(0.0, "fly back along the track and through the corridor "
                                   "again while the mission has run less than this since the "
                                   "takeoff (0 = one pass)", min=0.0, max=86400.0, unit="s")
+    fly_back: bool = param(False, "after the end hover, fly the corridor back to the room "
+                           "(the controller's corridor plan reversed) and hover there "
+                           "hover_start_s before landing")
     rearm_when_not_flying: int = param(
         0, "times the mission arms and takes off again after the controller stopped a vehicle "
         "that did not fly as commanded (0: the mission fails; the operator may arm by hand)",
@@ -192,6 +200,8 @@ class MissionSequencer:
                 self._seen_flying = True
             elif request.service == "follow_corridor":
                 self._enter(MissionPhase.CORRIDOR, now_s)
+            elif request.service == "follow_corridor_back":
+                self._enter(MissionPhase.CORRIDOR_BACK, now_s)
             elif request.service == "land":
                 self._enter(MissionPhase.LANDING, now_s)
             elif request.service == "return":
@@ -255,8 +265,20 @@ class MissionSequencer:
             if hovering and "corridor" in self._seen:
                 self._enter(MissionPhase.HOVER_END, now_s)
             return None
+        if self.phase is MissionPhase.CORRIDOR_BACK:
+            if hovering and self._interrupted:  # carry on back
+                return self._request("follow_corridor_back", now_s)
+            if hovering and "corridor" in self._seen:
+                self._enter(MissionPhase.HOVER_BACK, now_s)
+            return None
+        if self.phase is MissionPhase.HOVER_BACK:
+            if elapsed >= self.plan.hover_start_s and hovering:
+                return self._request("land", now_s)
+            return None
         if self.phase is MissionPhase.HOVER_END:
             if elapsed >= self.plan.hover_end_s and hovering:
+                if self.plan.fly_back:
+                    return self._request("follow_corridor_back", now_s)
                 if self._another_pass(now_s):
                     return self._request("return", now_s, self._way_back())
                 return self._request("land", now_s)

@@ -60,6 +60,9 @@ class MissionNode(Node):
             "follow_corridor": self.create_client(Trigger, topics.SRV_FOLLOW_CORRIDOR),
             "land": self.create_client(Trigger, topics.SRV_LAND),
         }
+        # the way back of the corridor plan is the same service, called at the far end
+        self._service_clients["follow_corridor_back"] = \
+            self._service_clients["follow_corridor"]
         self._publish_phase()
         self.create_timer(1.0 / self.config.rate_hz, self._tick)
 

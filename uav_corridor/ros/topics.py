@@ -26,6 +26,9 @@ CORRIDOR_POSE = "vision/corridor_pose"  # geometry_msgs/PoseStamped, frame "corr
 CORRIDOR_OFFSET = "vision/corridor_offset"  # geometry_msgs/Vector3Stamped (y = y_r, z = z_r)
 PRINCIPAL_LINES = "vision/principal_lines"  # visualization_msgs/MarkerArray
 
+# visual_odometry_node
+VISION_ODOMETRY = "vision/odometry"  # nav_msgs/Odometry, frame "corridor" -> base_link
+
 # mocap_bridge
 
 

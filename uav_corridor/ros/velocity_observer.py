@@ -1,14 +1,12 @@
-"""velocity_observer: mocap poses (+ command, + vision offsets) -> /state/odometry.
+"""velocity_observer: mocap poses (+ command, + vision) -> /state/odometry.
 
-Subscribes to `/mocap/<object_name>/pose` (MOCAP QoS), `/cmd/attitude_thrust` (the known
-input, when `command.enabled`) and `/vision/corridor_offset` (when `vision.enabled`);
-publishes nav_msgs/Odometry (frame `world`, child `base_link`, twist in base_link) for every
-incorporated pose, stamped with that pose's stamp; while poses are missing for longer than
-`predict_after_s`, predictions at `predict_rate_hz` (stamped with the last pose's stamp plus
-the time since it arrived) for up to `max_gap_s`, so the controller rides through a short
-mocap drop-out and fails safe on a long one; and optionally the finite-difference
-velocity on /state/velocity_fd (TwistStamped, world). The estimator is
-`uav_corridor.estimation.estimator.VelocityEstimator` (docs/estimation.md).
+Inputs: `/mocap/<object_name>/pose`, `/cmd/attitude_thrust` (the known input, when
+`command.enabled`) and, when `vision.enabled`, `/vision/corridor_offset` (`vision.input:
+offsets`) or `/vision/odometry` (`odometry`: the camera's corridor pose). Publishes
+nav_msgs/Odometry (world -> base_link) per incorporated pose; in a drop-out of the poses,
+predictions at `predict_rate_hz` up to `max_gap_s`; on the vision alone, the estimate
+predicted to now (the controller never sees the image latency), until `max_gap_s` without
+vision; optionally /state/velocity_fd. Core: `estimation.estimator` (docs/estimation.md).
 """
 
 from __future__ import annotations
@@ -17,7 +15,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, QuaternionStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
@@ -31,7 +29,9 @@ from uav_corridor.ros.conversions.command import joy_to_command
 from uav_corridor.ros.conversions.errors import MessageConversionError
 from uav_corridor.ros.conversions.odometry import estimate_to_odometry
 from uav_corridor.ros.conversions.pose import pose_to_measurement
+from uav_corridor.ros.conversions.stamps import stamp_to_s
 from uav_corridor.ros.conversions.vector import vector3_to_offset, velocity_to_twist
+from uav_corridor.ros.conversions.vision_odometry import msg_to_vision_odometry
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
@@ -58,6 +58,11 @@ class VelocityObserverConfig(EstimatorConfig):
                                    max=10.0, unit="s")
     predict_rate_hz: float = param(100.0, "rate of the predictions in a drop-out", min=1.0,
                                    max=1000.0, unit="Hz")
+    vision_lead_s: float = param(0.0, "on the vision alone, predict at most this far past the "
+                                 "newest camera frame (/vision/rotation, every frame with a "
+                                 "Manhattan frame): a lagging camera holds the commands' "
+                                 "stamps back, and a lockstep sim with them; 0 = to now",
+                                 min=0.0, max=5.0, unit="s")
 
 
 class VelocityObserver(Node):
@@ -76,10 +81,18 @@ class VelocityObserver(Node):
         self.create_subscription(PoseStamped, pose_topic, self._on_pose, qos.MOCAP)
         if self.config.command.enabled:
             self.create_subscription(Joy, topics.COMMAND, self._on_command, qos.COMMAND)
-        if self.config.vision.enabled:
+        self._vision_odometry = self.config.vision.enabled and \
+            self.config.vision.input == "odometry"
+        self._frame_s = -1e18  # stamp of the newest camera frame the vision processed
+        if self._vision_odometry:
+            self.create_subscription(Odometry, topics.VISION_ODOMETRY, self._on_vision,
+                                     qos.STATE)
+            self.create_subscription(QuaternionStamped, topics.ROTATION, self._on_frame,
+                                     qos.STATE)
+        elif self.config.vision.enabled:
             self.create_subscription(Vector3Stamped, topics.CORRIDOR_OFFSET, self._on_offset,
                                      qos.STATE)
-        if self.config.predict_after_s > 0:
+        if self.config.predict_after_s > 0 or self._vision_odometry:
             self.create_timer(1.0 / self.config.predict_rate_hz, self._predict)
         self.get_logger().info(f"estimating from {pose_topic} with {self._describe()}")
 
@@ -88,7 +101,7 @@ class VelocityObserver(Node):
         text = (f"kalman ({c.kalman.model})" if c.method == "kalman"
                 else f"observer (poles {list(c.observer.poles_rad_s)} rad/s)")
         return text + (", command input" if c.command.enabled else "") + (
-            ", vision offsets" if c.vision.enabled else "")
+            f", vision {c.vision.input}" if c.vision.enabled else "")
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -99,7 +112,7 @@ class VelocityObserver(Node):
         self.diagnostics.health.tick("pose", self._last_pose_s)
         try:
             measurement = pose_to_measurement(msg)
-            step = self.core.add_pose(measurement)
+            step = self.core.add_pose(measurement, self._last_pose_s)
         except (MessageConversionError, EstimationError) as exc:
             self._reject("invalid_pose", f"dropping a pose: {exc}")
             return
@@ -114,18 +127,15 @@ class VelocityObserver(Node):
         self.diagnostics.health.sample("process_ms", (time.perf_counter() - start) * 1e3)
 
     def _predict(self) -> None:
-        """In a drop-out of the poses: the estimate predicted to now, on the poses' clock."""
-        if self._last_pose_s is None or self._pose_stamp_s is None:
-            return
-        silent_s = self._now_s() - self._last_pose_s
-        if silent_s <= self.config.predict_after_s:
-            return
-        estimate = self.core.predicted(self._pose_stamp_s + silent_s)
-        if estimate is None:
-            return  # beyond max_gap_s: no odometry (the controller fails safe)
-        self.diagnostics.health.count("predicted")
-        self._odom_pub.publish(estimate_to_odometry(estimate, self.config.frame_id,
-                                                    self.config.child_frame_id))
+        """While the vision alone holds the estimate: predicted to now. In a drop-out of
+        the poses: predicted to now on the poses' clock (their latency kept)."""
+        if self.core.mode(self._now_s()) == "vision":
+            self._publish_predicted(self._vision_now_s())
+        elif self._last_pose_s is not None and self._pose_stamp_s is not None and \
+                self.config.predict_after_s > 0:
+            silent_s = self._now_s() - self._last_pose_s
+            if silent_s > self.config.predict_after_s:
+                self._publish_predicted(self._pose_stamp_s + silent_s)
 
     def _on_command(self, msg: Joy) -> None:
         try:
@@ -133,6 +143,35 @@ class VelocityObserver(Node):
             self.diagnostics.health.count("command")
         except (MessageConversionError, EstimationError) as exc:
             self._reject("invalid_command", f"dropping a command: {exc}")
+
+    def _publish_predicted(self, stamp_s: float) -> bool:
+        estimate = self.core.predicted(stamp_s)
+        if estimate is None:
+            return False  # beyond max_gap_s: no odometry (the controller fails safe)
+        self.diagnostics.health.count("predicted")
+        self._odom_pub.publish(estimate_to_odometry(estimate, self.config.frame_id,
+                                                    self.config.child_frame_id))
+        return True
+
+    def _on_frame(self, msg: QuaternionStamped) -> None:
+        self._frame_s = max(self._frame_s, stamp_to_s(msg.header.stamp))
+
+    def _vision_now_s(self) -> float:
+        lead = self.config.vision_lead_s
+        now = self._now_s()
+        return now if lead <= 0 else min(now, self._frame_s - self.config.vision.stamp_delay_s
+                                         + lead)
+
+    def _on_vision(self, msg: Odometry) -> None:
+        try:
+            step = self.core.add_vision_odometry(msg_to_vision_odometry(msg), self._now_s())
+        except (MessageConversionError, EstimationError) as exc:
+            self._reject("invalid_vision", f"dropping vision odometry: {exc}")
+            return
+        self.diagnostics.health.tick("vision", self._now_s())
+        if step.estimate is not None and self._publish_predicted(self._vision_now_s()):
+            step = Step(step.event, None, step.also)  # published as predicted to now
+        self._publish(step)
 
     def _on_offset(self, msg: Vector3Stamped) -> None:
         try:
@@ -144,6 +183,8 @@ class VelocityObserver(Node):
 
     def _publish(self, step: Step) -> None:
         self.diagnostics.health.count(step.event.value)
+        for event in step.also:
+            self.diagnostics.health.count(event.value)
         if step.event in _RESTARTS:
             self.get_logger().warn(f"estimate re-initialised after {_RESTARTS[step.event]}",
                                    throttle_duration_sec=5.0)
@@ -156,10 +197,12 @@ class VelocityObserver(Node):
         self.get_logger().warn(text, throttle_duration_sec=5.0)
 
     def _status(self, now_s: float) -> tuple[Level, str, dict[str, str]]:
-        extra = {"method": self._describe(),
+        extra = {"method": self._describe(), "mode": self.core.mode(now_s) or "none",
                  "command input active": str(self.core.input_active)}
         if self._last_pose_s is None:
             return Level.WARN, "no pose received yet", extra
+        if self.core.mode(now_s) == "vision":
+            return Level.OK, "on vision (no pose)", extra
         if now_s - self._last_pose_s > self.config.stale_timeout_s:
             return Level.STALE, f"no pose for {now_s - self._last_pose_s:.2f} s", extra
         if not self.core.initialised:

@@ -52,7 +52,8 @@ def estimate_to_odometry(est: StateEstimate, frame_id: str, child_frame_id: str)
                        est.orientation_xyzw, est.velocity_m_s)
     pose_cov = np.zeros((6, 6))
     pose_cov[:3, :3] = est.position_cov
-    pose_cov[3:, 3:] = np.eye(3) * 1e-4  # orientation is passed through from the mocap
+    pose_cov[3:, 3:] = np.eye(3) * 1e-4 if est.orientation_cov is None else \
+        est.orientation_cov  # passed through from the mocap, or the heading filter's
     twist_cov = np.zeros((6, 6))
     twist_cov[:3, :3] = r @ est.velocity_cov @ r.T
     twist_cov[3:, 3:] = np.eye(3) * 1e6  # angular rate is not estimated
