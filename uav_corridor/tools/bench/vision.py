@@ -60,6 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="frames: synthetic corridors, cluttered corridors, York Urban "
                              "images, both (synthetic and York Urban) or all (default)")
     parser.add_argument("--detector", choices=("edlines", "lsd"), default="edlines")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="time the totals and the detection by the wall clock or by this "
+                             "process's CPU time (steadier on a loaded machine; the stage "
+                             "columns are always wall clock)")
     parser.add_argument("--threads", type=int, default=1,
                         help="OpenCV threads (default 1: one core)")
 
@@ -156,20 +160,23 @@ def yud_frames(size: tuple[int, int]) -> tuple[CameraModel, list] | None:
 
 
 def measure(source: str, camera: CameraModel, images: list, frames: int,
-            params: EstimatorParams) -> BenchRow:
+            params: EstimatorParams, clock: str = "wall") -> BenchRow:
     estimator = CorridorEstimator(camera, params)
+    # "cpu": this process's CPU time, which a machine shared with other jobs inflates much
+    # less than the wall clock (waiting for a core is not counted)
+    now = time.process_time if clock == "cpu" else time.perf_counter
     for image in images:                                  # warm up
         estimator.estimate(image)
     alone, total, oks, segs = [], [], [], []
     stages: dict[str, list[float]] = {s: [] for s in STAGES}
     for i in range(frames):
         image = images[i % len(images)]
-        t0 = time.perf_counter()
+        t0 = now()
         estimator.detector.detect_raw(to_gray(image))
-        alone.append(1e3 * (time.perf_counter() - t0))
-        t0 = time.perf_counter()
+        alone.append(1e3 * (now() - t0))
+        t0 = now()
         result = estimator.estimate(image)
-        total.append(1e3 * (time.perf_counter() - t0))
+        total.append(1e3 * (now() - t0))
         oks.append(result.ok)
         segs.append(result.n_segments)
         for stage in STAGES:
@@ -211,17 +218,18 @@ def run(args: argparse.Namespace) -> int:
     for size in sizes:
         if args.source in ("synthetic", "both", "all"):
             camera, images = synthetic_frames(size)
-            rows.append(measure("synthetic", camera, images, args.frames, params))
+            rows.append(measure("synthetic", camera, images, args.frames, params, args.clock))
         if args.source in ("clutter", "all"):
             camera, images = clutter_frames(size)
-            rows.append(measure("clutter", camera, images, args.frames, params))
+            rows.append(measure("clutter", camera, images, args.frames, params, args.clock))
         if args.source in ("yud", "both", "all"):
             loaded = yud_frames(size)
             if loaded is None:
                 print(f"York Urban images not found: skipped at {size[0]}x{size[1]}")
             else:
-                rows.append(measure("yud", *loaded, args.frames, params))
-    print(f"uav-corridor bench vision ({args.detector}, {args.threads} OpenCV thread(s); "
+                rows.append(measure("yud", *loaded, args.frames, params, args.clock))
+    print(f"uav-corridor bench vision ({args.detector}, {args.threads} OpenCV thread(s), "
+          f"{args.clock} clock; "
           "ratio = total / detection alone, medians)")
     print(format_rows(rows))
     return 0
