@@ -16,7 +16,8 @@ from uav_corridor.util.paths import DataNotFoundError, bags_dir, config_file, re
 from uav_corridor.vision import EstimatorParams
 from uav_corridor.vision.synthetic import render_corridor
 
-KEYS = {"image", "ok", "reason", "detail", "vp_px", "R_c_from_k", "y_r", "z_r", "n_segments", "ms"}
+KEYS = {"image", "ok", "reason", "detail", "vp_px", "R_c_from_k", "y_r", "z_r", "n_segments", "ms",
+        "confidence"}
 
 
 def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:

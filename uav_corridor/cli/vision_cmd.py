@@ -140,8 +140,8 @@ def _record(name: str, result: Any = None, ms: float = math.nan,
             error: str | None = None) -> dict[str, Any]:
     if result is None:
         return {"image": name, "ok": False, "reason": "unreadable", "detail": error,
-                "vp_px": None,
-                "R_c_from_k": None, "y_r": None, "z_r": None, "n_segments": 0, "ms": None}
+                "vp_px": None, "R_c_from_k": None, "y_r": None, "z_r": None, "n_segments": 0,
+                "ms": None, "confidence": None}
     vp = result.vanishing_point
     rec = {"image": name, "ok": bool(result.ok),
            "reason": result.reason.value if result.reason else "", "detail": result.detail,
@@ -150,7 +150,8 @@ def _record(name: str, result: Any = None, ms: float = math.nan,
            np.round(result.rotation, 6).tolist(),
            "y_r": None if result.lateral is None else round(result.lateral, 5),
            "z_r": None if result.vertical is None else round(result.vertical, 5),
-           "n_segments": int(result.n_segments), "ms": round(ms, 3)}
+           "n_segments": int(result.n_segments), "ms": round(ms, 3),
+           "confidence": None if result.confidence is None else round(result.confidence, 4)}
     if result.y_m is not None:
         rec["y_m"] = round(result.y_m, 4)
     if result.z_m is not None:
@@ -162,9 +163,9 @@ def _print(rec: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(rec), flush=True)
     elif rec["ok"]:
-        print(f"{rec['image']}: y_r {rec['y_r']:+.3f}  z_r {rec['z_r']:+.3f}  vp "
-              f"({rec['vp_px'][0]:.1f}, {rec['vp_px'][1]:.1f}) px  {rec['n_segments']} "
-              f"segments  {rec['ms']:.1f} ms", flush=True)
+        print(f"{rec['image']}: y_r {rec['y_r']:+.3f}  z_r {rec['z_r']:+.3f}  confidence "
+              f"{rec['confidence']:.2f}  vp ({rec['vp_px'][0]:.1f}, {rec['vp_px'][1]:.1f}) px  "
+              f"{rec['n_segments']} segments  {rec['ms']:.1f} ms", flush=True)
     else:
         detail = f" ({rec['detail']})" if rec["detail"] else ""
         print(f"{rec['image']}: not ok: {rec['reason']}{detail}", flush=True)
