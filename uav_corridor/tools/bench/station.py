@@ -142,12 +142,15 @@ def configure(spec: Any, config: str, args: argparse.Namespace,
     from uav_corridor.mission.demo import with_parameters
     from uav_corridor.ros.runner import EXECUTOR_ENV
 
-    sets: dict[str, dict[str, Any]] = {"sim_node": {"lockstep.enabled": args.lockstep}}
+    sets: dict[str, dict[str, Any]] = {"sim_node": {"lockstep.enabled": args.lockstep},
+                                       "radio_bridge": {}}
     if args.lockstep:
         sets["velocity_observer"] = {"predict_after_s": 0.0}
+    else:  # free-running: the radio on the wall clock, every command out (see run())
+        sets["radio_bridge"] = {"use_sim_time": False, "mavlink_max_rate_hz": 1000.0}
     if wire_ports is not None:
         sets["sim_node"]["vicon.port"] = wire_ports[0]
-        sets["radio_bridge"] = {"mavlink_url": f"udpout:127.0.0.1:{wire_ports[1]}"}
+        sets["radio_bridge"]["mavlink_url"] = f"udpout:127.0.0.1:{wire_ports[1]}"
     spec = with_parameters(spec, sets)
     if config != "composed":
         spec = spec.without_containers()

@@ -1,15 +1,15 @@
 """Vicon datagram in -> radio frame out, timed on the wire (`uav-corridor bench station`).
 
-Two timing proxies (`faults.udp_proxy.UdpFaultLink`, no faults) in a process of their own
-sit on the graph's wires: the sim's Vicon stream -> mocap_bridge, and radio_bridge's MAVLink
--> the sim (the vehicle's replies go back through it). Each records the arrival time
-(CLOCK_MONOTONIC) of every datagram it forwards: the Vicon frame number, the MAVLink bytes.
+Two timing relays in a process of their own sit on the graph's wires: the sim's Vicon
+stream -> mocap_bridge, and radio_bridge's MAVLink -> the sim (the vehicle's replies go back
+through it). The Vicon relay records when it hands each frame to mocap_bridge's socket
+(just before the send), the MAVLink relay when each datagram reached it (the kernel's
+receive timestamp, SO_TIMESTAMPNS): the relays' own scheduling is outside the figure.
 After the flight `latencies_ms` matches them: a SET_ATTITUDE_TARGET's thrust is found among
 the recorded commands (/cmd/attitude_thrust in the bag, in order), whose stamp is the
 odometry's, which is the pose's, which is Vicon frame n's time (`stamp_mode: frame_number`,
 n = stamp x rate); the latency of frame n is the first radio frame carrying a command
-computed from it, less the datagram's arrival. It includes the proxies' own forwarding hop
-(tens of microseconds). DSM2 frames leave on the radio's own 11 ms timer and carry no
+computed from it, less the datagram's hand-over. DSM2 frames leave on the radio's own 11 ms timer and carry no
 stamp, so only MAVLink is timed.
 """
 
@@ -27,34 +27,91 @@ from typing import Any
 
 import numpy as np
 
+#: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS), which Python's socket module does not name
+SO_TIMESTAMPNS = 35
 #: commands apart within which a repeated thrust makes a frame's match ambiguous
 AMBIGUOUS_SPAN = 400
 
 
 @dataclass(frozen=True)
 class WireRecord:
-    vicon: list[tuple[float, int]]  # (arrival monotonic s, frame number)
-    radio: list[tuple[float, bytes]]  # (arrival monotonic s, MAVLink datagram)
+    vicon: list[tuple[float, int]]  # (handed to mocap_bridge's socket, monotonic s; frame)
+    radio: list[tuple[float, bytes]]  # (reached this host's socket, monotonic s; datagram)
+
+
+def _relay(name: str, target_port: int, on_forward: Any, stop: Any, ready: Any) -> None:
+    """Forward datagrams from whoever sends to `listen` to 127.0.0.1:target_port, and the
+    target's replies back to the last sender; `on_forward(data, kernel_rx_s, send_s)` for
+    each forwarded one (kernel receive time from SO_TIMESTAMPNS, the monotonic time just
+    before the send). Hand-written: the fault proxy has no kernel timestamps."""
+    import selectors
+    import socket
+
+    listen = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listen.bind(("127.0.0.1", 0))
+    listen.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    upstream = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    upstream.bind(("127.0.0.1", 0))
+    upstream.connect(("127.0.0.1", target_port))
+    ready[name] = listen.getsockname()[1]
+    client = None
+    offset = time.time() - time.monotonic()  # the kernel stamps on CLOCK_REALTIME
+    with selectors.DefaultSelector() as sel:
+        sel.register(listen, selectors.EVENT_READ, "forward")
+        sel.register(upstream, selectors.EVENT_READ, "reply")
+        while not stop.is_set():
+            for key, _ in sel.select(0.1):
+                try:
+                    if key.data == "forward":
+                        data, ancillary, _flags, client = listen.recvmsg(65535, 64)
+                        rx_s = _kernel_time(ancillary, socket) - offset
+                        send_s = time.monotonic()
+                        upstream.send(data)
+                        on_forward(data, rx_s, send_s)
+                    elif client is not None:
+                        listen.sendto(upstream.recv(65535), client)
+                except OSError:  # a peer not up yet (ICMP unreachable): keep relaying
+                    continue
+    listen.close()
+    upstream.close()
+
+
+def _kernel_time(ancillary: list, socket: Any) -> float:
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+            sec, nsec = struct.unpack("qq", data[:16])
+            return sec + nsec * 1e-9
+    return time.time()
 
 
 def _serve(conn: multiprocessing.connection.Connection, vicon_target: int,
            mavlink_target: int) -> None:
-    from uav_corridor.faults.udp_proxy import LinkConfig, UdpFaultLink
+    import threading
 
     vicon: list[tuple[float, int]] = []
     radio: list[tuple[float, bytes]] = []
+    stop, ready = threading.Event(), {}
 
-    def vicon_tap(data: bytes) -> None:
-        if len(data) >= 4:
-            vicon.append((time.monotonic(), struct.unpack_from("<I", data)[0]))
+    def on_vicon(data: bytes, _rx_s: float, send_s: float) -> None:
+        if len(data) >= 4:  # the time it was handed to mocap_bridge
+            vicon.append((send_s, struct.unpack_from("<I", data)[0]))
 
-    links = [UdpFaultLink(LinkConfig("vicon", vicon_target), tap=vicon_tap).start(),
-             UdpFaultLink(LinkConfig("mavlink", mavlink_target),
-                          tap=lambda data: radio.append((time.monotonic(), data))).start()]
-    conn.send([link.port for link in links])
+    def on_radio(data: bytes, rx_s: float, _send_s: float) -> None:
+        radio.append((rx_s, data))  # the time radio_bridge's frame reached this host
+
+    threads = [threading.Thread(target=_relay, args=("vicon", vicon_target, on_vicon, stop,
+                                                     ready), daemon=True),
+               threading.Thread(target=_relay, args=("mavlink", mavlink_target, on_radio, stop,
+                                                     ready), daemon=True)]
+    for thread in threads:
+        thread.start()
+    while len(ready) < 2:
+        time.sleep(0.01)
+    conn.send([ready["vicon"], ready["mavlink"]])
     conn.recv()  # "stop"
-    for link in links:
-        link.close()
+    stop.set()
+    for thread in threads:
+        thread.join(2.0)
     conn.send(WireRecord(vicon, radio))
 
 
