@@ -214,6 +214,9 @@ class Container:
         return True
 
     def _on_exception(self, exc: BaseException) -> None:
+        if not self.context.ok():  # a callback cut short by the shutdown: not a crash
+            self._stopping = True
+            return
         if self._from_departed(exc):
             return  # a late callback of a node already destroyed
         name = self._culprit(exc)

@@ -133,7 +133,14 @@ def spin(executor: Executor, context: Context, step_s: float = SPIN_STEP_S) -> N
     ExternalShutdownException, as rclpy's own spin does); every executor kind sleeps
     between events (see the module docstring)."""
     while context.ok():
-        executor.spin_once(timeout_sec=step_s)
+        try:
+            executor.spin_once(timeout_sec=step_s)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception:
+            if context.ok():
+                raise
+            return  # a callback cut short by the shutdown (publishing on a dead context)
 
 
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
