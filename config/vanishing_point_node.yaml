@@ -143,7 +143,7 @@ vanishing_point_node:
         # hypotheses whose y_r or z_r differ by more than this are different cross-sections (the margin is taken to the best different one) (range 0.001 .. 2.0)
         distinct_offset: 0.1
         # below this confidence (the posterior of the chosen cross-section) the frame is ambiguous: ok false (range 0.0 .. 1.0)
-        min_confidence: 0.7
+        min_confidence: 0.65
       # fewer segments than this: no estimate (range 2 .. 10000)
       min_segments: 8
       # corridor width for metric y (0 = unknown) [m] (range 0.0 .. 100.0)

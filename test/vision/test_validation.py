@@ -41,11 +41,12 @@ def test_target_at_320x240_moderate_noise(camera: CameraModel) -> None:
 
 @pytest.mark.slow
 def test_full_attitude_envelope(camera: CameraModel) -> None:
-    """+-30 deg yaw, +-20 deg pitch and roll: the Manhattan frame comes out right."""
+    """+-30 deg yaw, +-20 deg pitch and roll: the Manhattan frame comes out right, and the
+    offsets are right or declined (an ambiguous cross-section is not ok: issue 14)."""
     results = run_cases(camera, random_cases(40, seed=12, **FULL_ENVELOPE))
     s = summarise(results)
     assert all(r.rotation_error_deg < 2.0 for r in results if r.ok)
-    assert s.ok_rate >= 0.95 and s.success_rate >= 0.9
+    assert s.ok_rate >= 0.9 and s.success_rate >= 0.9 and s.wrong_rate == 0.0
     assert s.median_rotation_deg <= 1.0
 
 

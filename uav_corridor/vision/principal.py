@@ -203,7 +203,9 @@ def candidates(segments: np.ndarray, rotation: np.ndarray, params: PrincipalLine
         zeros = np.zeros(line.shape)
         ev = (zeros, zeros, zeros, zeros)
     gap = line[:, None, :] - line[:, :, None]           # [q, j, i]: line i - line j
-    near = usable[:, None, :] & usable[:, :, None] & (np.abs(gap) < params.neighbour_rad)
+    # a neighbour is a candidate that is not ruled out by its own evidence
+    standing = usable & (ev[0] + ev[1] < params.max_violations)
+    near = usable[:, :, None] & standing[:, None, :] & (np.abs(gap) < params.neighbour_rad)
     return Candidates(np.where(usable, line, -1.0), np.where(usable, support, 0.0), count,
                       *ev, usable, (near & (gap < 0)).any(axis=2),
                       (near & (gap > 0)).any(axis=2))

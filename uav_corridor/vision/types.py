@@ -257,7 +257,7 @@ class CrossSectionParams:
              "cross-sections (the margin is taken to the best different one)", min=0.001,
         max=2.0)
     min_confidence: float = param(
-        0.7, "below this confidence (the posterior of the chosen cross-section) the frame "
+        0.65, "below this confidence (the posterior of the chosen cross-section) the frame "
              "is ambiguous: ok false", min=0.0, max=1.0)
 
 
