@@ -1,6 +1,8 @@
 # The closed-loop corridor flight: the simulated vehicle and MOCA room (sim_node) behind the
-# lab's wire protocols, and the ground station's nodes, each its own process.
+# lab's wire protocols, and the ground station's nodes in three containers (one process, one
+# executor, one /clock subscription each: ros/container.py): control, vision and station.
 #   uav-corridor up corridor_flight          (./run demo adds the flight report)
+#   uav-corridor up corridor_flight --no-containers    (every node its own process)
 # Parameter files are looked up next to this file, then in config/.
 graph: corridor_flight
 use_sim_time: true
@@ -23,17 +25,22 @@ nodes:
         creep_real_time_factor: 0.05
         wall_timeout_s: 2.0
   - node: camera_node
+    container: vision
     params_files: [camera_node.yaml]
     parameters:
       source: http://127.0.0.1:8090/stream.mjpg
       rate_hz: 15.0
   - node: vanishing_point_node
+    container: vision
     params_files: [vanishing_point_node.yaml]
   - node: corridor_pose_node
+    container: vision
     params_files: [corridor_pose_node.yaml]
   - node: visual_odometry_node   # the camera's distance along the corridor (vision-only flight)
+    container: vision
     params_files: [visual_odometry_node.yaml]
   - node: mocap_bridge
+    container: control
     params_files: [mocap_bridge.yaml]
     parameters:
       stream:
@@ -41,6 +48,7 @@ nodes:
         # number, not from this process's /clock, which lags when the machine is busy
         stamp_mode: frame_number
   - node: velocity_observer
+    container: control
     params_files: [velocity_observer.yaml]
     parameters:
       # no drop-out predictions in lockstep: commands computed from a prediction carry its
@@ -48,6 +56,7 @@ nodes:
       # odometry the controller then finds stale); the lockstep waits for the chain instead
       predict_after_s: 0.0
   - node: position_controller
+    container: control
     params_files: [position_controller.yaml]
     parameters:
       platform: micro_quad
@@ -57,14 +66,24 @@ nodes:
       mission:
         takeoff_height_m: 1.25
   - node: radio_bridge
+    container: control
     params_files: [radio_bridge.yaml]
     parameters:
       protocol: dsm2
   - node: mission_node
+    container: station
     params_files: [mission_node.yaml]
   - node: bag_recorder
+    container: station
     params_files: [bag_recorder.yaml]
     required: false
     parameters:
       all_topics: true
       exclude_regex: ^/(clock|rosout|parameter_events)$
+containers:
+  # Vicon in -> radio out in one process: the poses, odometry and commands never leave it
+  control: {restart: on-failure, max_restarts: 3}
+  # the camera, both vision stages and the visual odometry: images stay in the process
+  vision: {restart: on-failure, max_restarts: 3}
+  # the mission and the recorder: everything recorded crosses to it once
+  station: {restart: on-failure, max_restarts: 3}

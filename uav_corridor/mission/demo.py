@@ -21,6 +21,8 @@ from uav_corridor.util.paths import config_file
 #: --vehicle -> (rotor arrangement, the seed's platform preset that has it by default)
 VEHICLES = {"quad_plus": ("quad_plus", "micro_quad"), "quad_x": ("quad_x", "brushless_quad"),
             "hexa": ("hexa", "micro_hexa")}
+#: whether the demo's sim waits for the ground station when not asked (issue 16)
+LOCKSTEP_BY_DEFAULT = True
 #: topics the bag leaves out: /clock (its times are in every header), ROS internals
 BAG_EXCLUDE = r"^/(clock|rosout|parameter_events)$"
 
@@ -38,6 +40,7 @@ class DemoOptions:
     free_ports: bool = False
     camera_rate_hz: float = 0.0  # 0: the sim's default
     vision_only: bool = False  # mocap only in the room, the corridor on the camera alone
+    lockstep: bool | None = None  # None: LOCKSTEP_BY_DEFAULT (--headless-fast: always)
 
 
 def _deep_update(params: dict[str, Any], dotted: str, value: Any) -> None:
@@ -77,7 +80,7 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
     sets: dict[str, dict[str, Any]] = {
         "sim_node": {"platform": platform, "frame": frame,
                      "real_time_factor": 0.0 if options.headless_fast else 1.0,
-                     "lockstep.enabled": True, "corridor.length_m": corridor.length_m},
+                     "corridor.length_m": corridor.length_m},
         "position_controller": {"platform": platform,
                                 "mission.corridor_speed_m_s": options.speed_m_s,
                                 "mission.takeoff_height_m": corridor.origin_m[2],
@@ -90,6 +93,10 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
         "bag_recorder": {"output": str(out_dir / "flight"), "all_topics": True,
                          "exclude_regex": BAG_EXCLUDE},
     }
+    lockstep = options.headless_fast or (LOCKSTEP_BY_DEFAULT if options.lockstep is None
+                                         else options.lockstep)
+    for node, values in timing_parameters(lockstep).items():
+        sets.setdefault(node, {}).update(values)
     if options.vision_only:
         for node, values in vision_only_parameters(corridor).items():
             sets.setdefault(node, {}).update(values)
@@ -110,6 +117,21 @@ def demo_graph(base: GraphSpec, options: DemoOptions, out_dir: Path) -> GraphSpe
         spec = dataclasses.replace(spec, nodes=tuple(
             n for n in spec.nodes if n.executable != "visual_odometry_node"))
     return spec
+
+
+def timing_parameters(lockstep: bool) -> dict[str, dict[str, Any]]:
+    """Free-running (the sim at real time, as hardware would be) or lockstep
+    (--headless-fast, the fault flights, the soak: the sim waits for the ground station).
+    Free-running, the radio bridge and the sim keep the wall clock (the radio's command
+    timeout and MAVLink rate limit need real milliseconds, not /clock's 5 ms steps; the sim
+    is the clock's source), MAVLink sends every command (the rate limit would drop the one
+    a fresh pose brought), and the observer predicts through mocap drop-outs."""
+    if lockstep:
+        return {"sim_node": {"lockstep.enabled": True},
+                "velocity_observer": {"predict_after_s": 0.0}}
+    return {"sim_node": {"lockstep.enabled": False, "use_sim_time": False},
+            "radio_bridge": {"use_sim_time": False, "mavlink_max_rate_hz": 1000.0},
+            "velocity_observer": {"predict_after_s": 0.03}}
 
 
 def vision_only_parameters(corridor: CorridorGeometry) -> dict[str, dict[str, Any]]:

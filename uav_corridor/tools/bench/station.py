@@ -66,6 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="radio link (only MAVLink frames are timed)")
     parser.add_argument("--lockstep", action="store_true",
                         help="keep the sim's lockstep (default: free-running at real time)")
+    parser.add_argument("--vision-only", action="store_true",
+                        help="the vision-only corridor (default: mocap everywhere, 100 Hz)")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     parser.add_argument("--out", type=Path, default=None,
                         help="keep each flight's logs and bag under this directory")
@@ -131,26 +133,22 @@ def demo_spec(args: argparse.Namespace, out_dir: Path) -> Any:
 
     base = load_graph(config_dir() / "graphs" / "corridor_flight.yaml", config_dir())
     return demo_graph(base, DemoOptions(radio=args.radio, free_ports=True,
-                                        camera_rate_hz=args.camera_rate, duration_s=1e6),
-                      out_dir)
+                                        camera_rate_hz=args.camera_rate, duration_s=1e6,
+                                        vision_only=args.vision_only,
+                                        lockstep=args.lockstep), out_dir)
 
 
 def configure(spec: Any, config: str, args: argparse.Namespace,
               wire_ports: tuple[int, int] | None) -> Any:
-    """One configuration of the demo graph: lockstep or not, the wire probe in the links,
-    containers or not, the executor."""
+    """One configuration of the demo graph: the wire probe in the links, containers or not,
+    the executor (the timing settings are the demo's own, `mission.demo.timing_parameters`)."""
     from uav_corridor.mission.demo import with_parameters
     from uav_corridor.ros.runner import EXECUTOR_ENV
 
-    sets: dict[str, dict[str, Any]] = {"sim_node": {"lockstep.enabled": args.lockstep},
-                                       "radio_bridge": {}}
-    if args.lockstep:
-        sets["velocity_observer"] = {"predict_after_s": 0.0}
-    else:  # free-running: the radio on the wall clock, every command out (see run())
-        sets["radio_bridge"] = {"use_sim_time": False, "mavlink_max_rate_hz": 1000.0}
+    sets: dict[str, dict[str, Any]] = {}
     if wire_ports is not None:
-        sets["sim_node"]["vicon.port"] = wire_ports[0]
-        sets["radio_bridge"]["mavlink_url"] = f"udpout:127.0.0.1:{wire_ports[1]}"
+        sets["sim_node"] = {"vicon.port": wire_ports[0]}
+        sets["radio_bridge"] = {"mavlink_url": f"udpout:127.0.0.1:{wire_ports[1]}"}
     spec = with_parameters(spec, sets)
     if config != "composed":
         spec = spec.without_containers()
@@ -331,10 +329,11 @@ def run(args: argparse.Namespace) -> int:
         for config in configs:  # interleaved: the machine's load hits every column alike
             flight = fly(config, args, root / f"{config}-{k}")
             results[config].append(flight)
+            flight.counts["load x100"] = round(100 * os.getloadavg()[0])
             print(f"  {config} #{k + 1}: cpu {flight.figures.get('cpu', float('nan')):.3f}, "
                   f"latency p50 {flight.figures.get('latency_p50_ms', float('nan')):.2f} ms, "
-                  f"rtf {flight.figures.get('rtf', float('nan')):.2f}, "
-                  f"{flight.phase or flight.note}", flush=True)
+                  f"rtf {flight.figures.get('rtf', float('nan')):.2f}, load average "
+                  f"{os.getloadavg()[0]:.1f}, {flight.phase or flight.note}", flush=True)
     text = table(results)
     print()
     print(text)
