@@ -283,20 +283,25 @@ def _clusters(seg_phi: np.ndarray, coverage: np.ndarray, quadrant: np.ndarray,
     q_sorted, phi_sorted = quadrant[order], seg_phi[order]
     new = np.ones(len(order), bool)
     new[1:] = (np.diff(phi_sorted) > params.cluster_tolerance_rad) | (np.diff(q_sorted) != 0)
-    group = np.empty(len(order), np.intp)
-    group[order] = np.cumsum(new) - 1
-    n_groups = int(group.max()) + 1
-    g_quadrant = q_sorted[new]
-    g_cover = np.bincount(group, weights=coverage, minlength=n_groups)
-    g_count = np.bincount(group, minlength=n_groups)
-    x, y = folded[:, :, 0], folded[:, :, 1]
-    near = radius < params.min_radius
-    mom = [np.bincount(group, weights=np.where(near, 0.0, v).sum(axis=1), minlength=n_groups)
-           for v in (x * x, y * y, x * y)]
-    g_angle = 0.5 * np.arctan2(2 * mom[2], mom[0] - mom[1])
-    fallback = np.bincount(group, weights=coverage * seg_phi, minlength=n_groups) / \
-        np.maximum(g_cover, 1e-12)
-    g_angle = np.where(mom[0] + mom[1] > 0, g_angle, fallback)
+    starts = np.flatnonzero(new)
+    n_groups = len(starts)
+    g_quadrant = q_sorted[starts]
+    # per segment: 1, coverage, coverage * angle and the end points' moments (those near the
+    # VP left out), summed over each group in one pass (groups are contiguous once sorted)
+    xy = np.where((radius < params.min_radius)[:, :, None], 0.0, folded)
+    x, y = xy[:, :, 0], xy[:, :, 1]
+    per = np.empty((len(order), 6))
+    per[:, 0] = 1.0
+    per[:, 1] = coverage
+    per[:, 2] = coverage * seg_phi
+    per[:, 3] = (x * x).sum(axis=1)
+    per[:, 4] = (y * y).sum(axis=1)
+    per[:, 5] = (x * y).sum(axis=1)
+    sums = np.add.reduceat(per[order], starts, axis=0)
+    g_count, g_cover, mxx, myy, mxy = sums[:, 0], sums[:, 1], sums[:, 3], sums[:, 4], \
+        sums[:, 5]
+    g_angle = np.where(mxx + myy > 0, 0.5 * np.arctan2(2 * mxy, mxx - myy),
+                       sums[:, 2] / np.maximum(g_cover, 1e-12))
     rank_order = np.lexsort((-g_cover, g_quadrant))
     first = np.searchsorted(g_quadrant[rank_order], np.arange(_NQ))
     rank = np.arange(n_groups) - first[g_quadrant[rank_order]]
