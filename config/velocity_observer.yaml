@@ -108,10 +108,8 @@ velocity_observer:
     reacquire:
       # a pose after this long without one, while the vision kept the estimate, is a re-acquisition [s] (range 0.01 .. 600.0)
       after_s: 1.0
-      # time constant of the blend: the poses' noise starts `inflation` times the estimate's variance and decays with it [s] (range 0.0 .. 60.0)
+      # time constant of the blend: for 3 of them each pose's noise is the estimate's variance x blend_s / (time since the last pose), so each pose corrects about dt / blend_s of the error; 0 = no blend [s] (range 0.0 .. 60.0)
       blend_s: 1.0
-      # initial pose variance / the estimate's position variance at re-acquisition (range 1.0 .. 1000000.0)
-      inflation: 100.0
     body:
       # position of base_link's origin in the tracked object's frame [m]
       translation_m: [0.0, 0.0, 0.0]

@@ -74,7 +74,7 @@ visual_odometry_node:
       # a track whose two nearest planes are within this fraction of ray length is on an edge: not used (range 0.0 .. 1.0)
       plane_margin: 0.05
       # tracking noise per point (the error model) [px] (range 0.01 .. 10.0)
-      pixel_noise_px: 0.3
+      pixel_noise_px: 1.0
       # RANSAC inlier threshold of the pose solve [px] (range 0.1 .. 50.0)
       reprojection_px: 2.0
       # a solved rotation further than this from the vision's is refused [rad] (range 0.001 .. 3.0)

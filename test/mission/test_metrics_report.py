@@ -86,3 +86,93 @@ def test_a_floor_contact_in_flight_is_a_crash_not_a_touchdown() -> None:
     m = compute_metrics(log, settle_s=1.0)
     assert (m.contacts, m.floor_contacts) == (1, 1)
     assert [c.name for c in verdict_criteria(m) if not c.passed] == ["wall contacts"]
+
+
+def vision_only_log(drift_m: float = 0.1) -> tuple[FlightLog, Series]:
+    """Mocap in the room up to x = 0.5 m (t = 12.5 s), the camera alone 8 m in and back,
+    mocap again from t = 55 s; the plan 0.3 m left; the truth 1 cm right of it and 1 cm
+    low; the estimate 2 cm left and 1 cm high of the truth, yaw 0.5 deg off, and an x error
+    growing to `drift_m` by re-acquisition."""
+    t = np.arange(0.0, 60.0, 0.01)
+    x = np.interp(t, [0, 10, 12.5, 32.5, 35, 55, 57.5, 60], [-4, -4, 0.5, 8.5, 8.5, 0.5, -0.5,
+                                                            -0.5])
+    plan = np.column_stack([x, np.full_like(t, 0.3), np.zeros_like(t)])
+    truth = plan + np.array([0.0, -0.01, -0.01])
+    vision = (t > 12.5) & (t < 55.0)
+    drift = np.where(vision, drift_m * (t - 12.5) / 42.5, 0.0)
+    estimate = truth + np.column_stack([drift, np.where(vision, 0.02, 0.0),
+                                        np.where(vision, 0.01, 0.0)])
+    w = CORRIDOR.to_world
+    mocap_t = t[~vision]
+    yaw = Series(t, np.zeros_like(t))
+    log = FlightLog(
+        corridor=CORRIDOR, truth_position=Series(t, w(truth)),
+        truth_velocity=Series(t, np.gradient(w(truth), t, axis=0)),
+        estimate_position=Series(t, w(estimate)),
+        estimate_velocity=Series(t, np.gradient(w(estimate), t, axis=0)),
+        setpoint_position=Series(t, w(plan)),
+        phases=phase_spans([(0.0, "hover_start"), (10.0, "corridor"), (32.5, "hover_end"),
+                            (35.0, "corridor_back"), (57.5, "hover_back")], 60.0),
+        mocap_position=Series(mocap_t, w(truth[~vision])),
+        estimate_yaw=Series(t, np.where(vision, math.radians(0.5), 0.0)))
+    return log, yaw
+
+
+def test_the_vision_only_segment_is_measured() -> None:
+    from uav_corridor.mission.vision_metrics import vision_only_metrics
+
+    log, yaw = vision_only_log()
+    v = vision_only_metrics(log, yaw)
+    assert v is not None
+    assert v.start_s == pytest.approx(12.5, abs=0.02) and v.end_s == pytest.approx(55.0,
+                                                                                  abs=0.02)
+    assert v.lateral_rms_m == pytest.approx(0.02, abs=1e-3)
+    assert v.vertical_rms_m == pytest.approx(0.01, abs=1e-3)
+    assert v.yaw_rms_deg == pytest.approx(0.5, abs=0.01)
+    assert v.distance_m == pytest.approx(16.0, abs=0.05)
+    assert v.drift_m == pytest.approx(0.1, abs=0.005)
+    assert v.drift_fraction == pytest.approx(0.1 / 16.0, rel=0.02)
+    assert v.path_lateral_rms_m == pytest.approx(0.01, abs=1e-3)
+    assert v.path_vertical_rms_m == pytest.approx(0.01, abs=1e-3)
+    assert v.closest_wall_m == pytest.approx(1.0 - 0.29, abs=1e-3)
+
+
+def test_the_vision_scenario_has_issue_15s_verdict(tmp_path: Path) -> None:
+    log, yaw = vision_only_log(drift_m=0.5)  # 3 % of the distance: beyond the 2 %
+    orientation = Series(yaw.t_s, np.column_stack([np.zeros((len(yaw), 3)),
+                                                   np.ones(len(yaw))]))
+    m = compute_metrics(log, truth_orientation=orientation)
+    failed = [c.name for c in verdict_criteria(m) if not c.passed]
+    assert failed == ["along-corridor drift at re-acquisition / distance without mocap"]
+    files = write_report(log, m, tmp_path, truth_orientation=orientation)
+    assert {p.name for p in files.plots} >= {"vision_only_error.png", "path_plan.png",
+                                               "handover.png"}
+    data = json.loads(files.json.read_text())
+    assert data["metrics"]["vision_only"]["lateral_rms_m"] == pytest.approx(0.02, abs=1e-3)
+    assert data["vision_only_drift_fraction"] == pytest.approx(0.5 / 16, rel=0.02)
+
+
+@pytest.mark.parametrize(("key", "value", "row"), [
+    ("latency_ms p50", "3.553e-12", ("latency p50", "0", "ms")),
+    ("processed rate (Hz)", "14.98712", ("processed rate", "14.99", "Hz")),
+    ("updated count", "1924", ("updated", "1924", "count")),
+    ("compute_ms p99", "0.0123456", ("compute p99", "0.01235", "ms")),
+    ("travelled_m", "10.7139", ("travelled", "10.71", "m")),
+    ("mode", "vision", ("mode", "vision", "")),
+])
+def test_node_figures_are_rows_with_units_and_sensible_rounding(
+        key: str, value: str, row: tuple[str, str, str]) -> None:
+    from uav_corridor.mission.node_table import figure_row
+
+    assert figure_row(key, value) == row
+
+
+def test_the_html_nodes_section_is_a_table_per_node(tmp_path: Path) -> None:
+    log = synthetic_log()
+    log = FlightLog(**{**log.__dict__, "node_figures": {
+        "velocity_observer": {"latency_ms p50": "3.553e-12", "updated count": "12"}}})
+    files = write_report(log, compute_metrics(log, settle_s=1.0), tmp_path)
+    page = files.html.read_text()
+    assert "<h3>velocity_observer</h3>" in page
+    assert "<td>latency p50</td><td>0</td><td>ms</td>" in page
+    assert "e-12" not in page

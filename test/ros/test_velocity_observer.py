@@ -192,6 +192,53 @@ def test_vision_offsets_keep_the_estimate_going_when_mocap_is_lost(
     np.testing.assert_allclose(last.position_m[1:], [0.3, 1.25 + 0.2 * 1.25], atol=0.03)
 
 
+def test_on_vision_odometry_alone_the_estimate_is_predicted_to_now(
+        harness: Callable[..., Harness]) -> None:
+    """Mocap stops; /vision/odometry (y, z, distance, yaw) carries on, 10 Hz, 0.1 s late:
+    the odometry is the estimate predicted to now (the camera paces how far: vision_lead_s
+    past the newest /vision/rotation), it follows the vehicle along the corridor, and a
+    frame 0.5 m off laterally is rejected and counted."""
+    from geometry_msgs.msg import QuaternionStamped
+
+    from uav_corridor.common.corridor import CorridorGeometry
+    from uav_corridor.common.measurements import CorridorOdometryMeasurement
+    from uav_corridor.ros.conversions.vision_odometry import vision_odometry_to_msg
+
+    h = harness(use_sim_time=True, vision__enabled=True, vision__input="odometry",
+                vision_lead_s=0.3)
+    corridor, level = CorridorGeometry(), np.array([0.0, 0.0, 0.0, 1.0])
+    vision = h.probe.create_publisher(Odometry, topics.VISION_ODOMETRY, qos.STATE)
+    frames = h.probe.create_publisher(QuaternionStamped, topics.ROTATION, qos.STATE)
+    assert h.spin_until(lambda: vision.get_subscription_count() > 0, 10.0)
+
+    def world(t: float) -> np.ndarray:  # 0.2 m/s along the corridor from its entrance
+        return corridor.to_world((0.2 * (t - T0), 0.3, 0.0))
+
+    for i in range(50):
+        h.set_time(T0 + 0.01 * i)
+        h.feed_pose(PoseMeasurement(T0 + 0.01 * i, world(T0 + 0.01 * i), level),
+                    "initialised" if i == 0 else "updated")
+    for k in range(1, 31):
+        stamp, now = T0 + 0.5 + 0.1 * k, T0 + 0.6 + 0.1 * k
+        h.set_time(now)
+        x = 0.2 * (stamp - T0)
+        m = CorridorOdometryMeasurement(stamp, 5.0 + x, 1.0, 0.3 + (0.5 if k == 20 else 0.0),
+                                        0.0, (0.015, 0.019), level, 0.006)
+        frames.publish(QuaternionStamped(header=vision_odometry_to_msg(
+            m, s_to_stamp(stamp), "corridor", "base_link").header))
+        before = len(h.odometry)
+        vision.publish(vision_odometry_to_msg(m, s_to_stamp(stamp), "corridor", "base_link"))
+        assert h.spin_until(lambda b=before: len(h.odometry) > b, 5.0), k
+        assert stamp_to_s(h.odometry[-1].header.stamp) == pytest.approx(now, abs=1e-6)
+    assert h.counter("vision_position_rejected") == 1
+    last = odometry_to_estimate(h.odometry[-1])
+    np.testing.assert_allclose(corridor.to_corridor(last.position_m),
+                               (0.2 * (last.stamp_s - T0), 0.3, 0.0), atol=0.03)
+    h.set_time(T0 + 0.6 + 3.0 + 1.0)  # the camera 1 s behind: no prediction beyond its lead
+    assert h.spin_until(lambda: False, 0.2) is False
+    assert stamp_to_s(h.odometry[-1].header.stamp) <= T0 + 0.5 + 3.0 + 0.3 + 1e-6
+
+
 def test_a_short_dropout_is_predicted_through_a_long_one_is_not(
         harness: Callable[..., Harness]) -> None:
     h = harness(use_sim_time=True, predict_after_s=0.03, max_gap_s=0.5)

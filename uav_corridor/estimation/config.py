@@ -53,11 +53,10 @@ class ReacquireConfig:
 
     after_s: float = param(1.0, "a pose after this long without one, while the vision kept "
                            "the estimate, is a re-acquisition", min=0.01, max=600.0, unit="s")
-    blend_s: float = param(1.0, "time constant of the blend: the poses' noise starts "
-                           "`inflation` times the estimate's variance and decays with it",
-                           min=0.0, max=60.0, unit="s")
-    inflation: float = param(100.0, "initial pose variance / the estimate's position "
-                             "variance at re-acquisition", min=1.0, max=1e6)
+    blend_s: float = param(1.0, "time constant of the blend: for 3 of them each pose's "
+                           "noise is the estimate's variance x blend_s / (time since the last "
+                           "pose), so each pose corrects about dt / blend_s of the error; "
+                           "0 = no blend", min=0.0, max=60.0, unit="s")
 
 
 @dataclass(frozen=True)

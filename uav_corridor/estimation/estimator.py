@@ -232,21 +232,24 @@ class VelocityEstimator:
         if self.fusion is None or self._t_pose_s is None or self._t_vision_s is None or \
                 stamp - self._t_pose_s < c.after_s or self._t_vision_s <= self._t_pose_s:
             return False
-        position_var = float(np.max(np.linalg.eigvalsh(self.backend.position_cov())))
-        self._blend = (stamp, position_var * c.inflation, self.heading.variance * c.inflation)
+        self._blend = (stamp, self._t_pose_s, 0.0) if c.blend_s > 0 else None
         return True
 
     def _blend_variance(self, stamp: float) -> tuple[float, float]:
-        """Extra variance of the pose's position and yaw while a re-acquisition blends."""
-        if self._blend is None:
+        """Extra variance of the pose's position and yaw while a re-acquisition blends:
+        the estimate's own variance x blend_s / dt, so that a pose takes out about
+        dt / blend_s of the error (an exponential blend of time constant blend_s)."""
+        if self._blend is None or self._t_pose_s is None:
             return 0.0, 0.0
-        t0, position_var, yaw_var = self._blend
+        t0 = self._blend[0]
         tau = self.config.reacquire.blend_s
-        decay = math.exp(-(stamp - t0) / tau) if tau > 0 else 0.0
-        if decay * position_var < self.config.kalman.position_noise_m ** 2:
+        if stamp - t0 > 3 * tau:
             self._blend = None
             return 0.0, 0.0
-        return decay * position_var, decay * yaw_var
+        dt = max(stamp - self._t_pose_s, 1e-3) if stamp > t0 else 0.01
+        gain = tau / dt
+        position_var = float(np.max(np.linalg.eigvalsh(self.backend.position_cov())))
+        return position_var * gain, self.heading.variance * gain
 
     def _jumped(self, position: np.ndarray, inflation: tuple[float, float]) -> bool:
         """Beyond `jump_gate_m` of the prediction, and (with `gate_sigma`) beyond that many

@@ -76,6 +76,8 @@ class FlightLog:
     contacts: tuple[tuple[float, tuple[float, float, float]], ...] = ()
     node_figures: dict[str, dict[str, str]] = field(default_factory=dict)  # /diagnostics, last
     camera_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # camera in base_link
+    mocap_position: Series = field(default_factory=lambda: Series.empty(3))  # poses received
+    estimate_yaw: Series = field(default_factory=lambda: Series.empty(1))  # rad
 
     @property
     def start_s(self) -> float:

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.mission.flightlog import FlightLog, Series
+from uav_corridor.mission.vision_metrics import VisionOnlyMetrics, vision_only_metrics
 
 HOVER_PHASES = ("hover", "hover_start", "hover_end")
 #: phases on or near the ground: not counted in the closest approach to the floor
@@ -48,6 +49,7 @@ class FlightMetrics:
     contacts: int  # walls, ceiling, doors: anything but touching the floor
     floor_contacts: int  # touchdowns (landing, or resting before the takeoff)
     duration_s: float
+    vision_only: VisionOnlyMetrics | None = None  # the segment without mocap, if any
 
     @property
     def hover_rms_worst_m(self) -> float:
@@ -113,6 +115,14 @@ def camera_positions(log: FlightLog, t_s: np.ndarray, orientations: Series | Non
     return out
 
 
+def truth_yaw(orientations: Series | None) -> Series | None:
+    """Yaw (rad) of the true orientations (xyzw)."""
+    if orientations is None or len(orientations) == 0:
+        return None
+    x, y, z, w = orientations.values.T
+    return Series(orientations.t_s, np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
 def compute_metrics(log: FlightLog, settle_s: float = 2.0,
                     truth_orientation: Series | None = None) -> FlightMetrics:
     corridor = log.corridor
@@ -167,7 +177,8 @@ def compute_metrics(log: FlightLog, settle_s: float = 2.0,
         vision_z_error_median=float(np.median(z_err)) if len(z_err) else math.nan,
         vision_samples=len(y_err), velocity_rms_m_s=_rms(vel_err), closest_wall_m=closest,
         contacts=len(log.contacts) - on_floor, floor_contacts=on_floor,
-        duration_s=log.end_s - log.start_s)
+        duration_s=log.end_s - log.start_s,
+        vision_only=vision_only_metrics(log, truth_yaw(truth_orientation)))
 
 
 @dataclass(frozen=True)
@@ -183,7 +194,24 @@ class Criterion:
 
 
 def verdict_criteria(m: FlightMetrics) -> list[Criterion]:
-    """The mission's pass/fail criteria (issue 9's acceptance figures)."""
+    """The mission's pass/fail criteria: with a vision-only segment issue 15's targets (and
+    the hover with mocap before it), else issue 9's acceptance figures."""
+    v = m.vision_only
+    if v is not None:
+        first_hover = next((r for k, r in m.hover_rms_m.items()
+                            if k.startswith("hover_start")), math.nan)
+        return [
+            Criterion("wall contacts", float(m.contacts), 0.0),
+            Criterion("hover position RMS (before the corridor, mocap)", first_hover, 0.03,
+                      "m"),
+            Criterion("vision-only estimate error lateral RMS", v.lateral_rms_m, 0.03, "m"),
+            Criterion("vision-only estimate error vertical RMS", v.vertical_rms_m, 0.03, "m"),
+            Criterion("vision-only estimate error yaw RMS", v.yaw_rms_deg, 1.0, "deg"),
+            Criterion("along-corridor drift at re-acquisition / distance without mocap",
+                      v.drift_fraction, 0.02),
+            Criterion("path against the plan lateral RMS", v.path_lateral_rms_m, 0.05, "m"),
+            Criterion("path against the plan vertical RMS", v.path_vertical_rms_m, 0.05, "m"),
+        ]
     return [
         Criterion("wall contacts", float(m.contacts), 0.0),
         Criterion("hover position RMS (worst hover)", m.hover_rms_worst_m, 0.03, "m"),

@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from uav_corridor.bag.gaps import report_rows
-from uav_corridor.mission.flightlog import FlightLog
-from uav_corridor.mission.metrics import FlightMetrics, verdict_criteria
+from uav_corridor.mission.flightlog import FlightLog, Series
+from uav_corridor.mission.metrics import FlightMetrics, truth_yaw, verdict_criteria
+from uav_corridor.mission.node_table import node_rows
+from uav_corridor.mission.vision_plots import PLOTS as VISION_PLOTS
 
 PLOTS = {
     "trajectory.png": "The trajectory seen from above (x-y) and from the side (x-z), with the "
@@ -26,6 +28,7 @@ PLOTS = {
                     "per axis.",
     "commands.png": "The commands sent to the vehicle: roll and pitch angles, yaw rate and "
                     "collective thrust, with the mission phases shaded.",
+    **VISION_PLOTS,
 }
 
 
@@ -62,6 +65,26 @@ def metric_rows(m: FlightMetrics) -> list[tuple[str, str]]:
         ("wall/ceiling contacts", str(m.contacts)),
         ("floor contacts (touchdowns)", str(m.floor_contacts)),
     ]
+    v = m.vision_only
+    if v is not None:
+        cm = (lambda x: _fmt(x * 100, "cm", 1))  # noqa: E731
+        rows += [
+            ("vision only: from / to (sim time)", f"{_fmt(v.start_s, 's', 1)} / "
+             f"{_fmt(v.end_s, 's', 1)}"),
+            ("vision only: distance flown along the corridor", _fmt(v.distance_m, "m", 2)),
+            ("vision only: estimate error RMS lateral / vertical / along",
+             f"{cm(v.lateral_rms_m)} / {cm(v.vertical_rms_m)} / {cm(v.along_rms_m)}"),
+            ("vision only: estimate error RMS yaw", _fmt(v.yaw_rms_deg, "deg", 2)),
+            ("vision only: drift found at re-acquisition",
+             f"{cm(v.drift_m)} ({_fmt(v.drift_fraction * 100, '%', 2)} of the distance)"),
+            ("vision only: path against the plan RMS lateral / vertical",
+             f"{cm(v.path_lateral_rms_m)} / {cm(v.path_vertical_rms_m)}"),
+            ("vision only: closest approach to a wall/floor/ceiling", cm(v.closest_wall_m)),
+            ("hand-over: estimate step / speed deviation added",
+             f"{cm(v.handover_step_m)} / {_fmt(v.handover_velocity_m_s, 'm/s', 2)}"),
+            ("re-acquisition: estimate step / speed deviation added",
+             f"{cm(v.reacquire_step_m)} / {_fmt(v.reacquire_velocity_m_s, 'm/s', 2)}"),
+        ]
     return rows
 
 
@@ -74,7 +97,8 @@ def _shade_phases(ax: object, log: FlightLog) -> None:
                        color=colours[key], alpha=0.5, lw=0)
 
 
-def plot_all(log: FlightLog, out_dir: Path) -> list[Path]:
+def plot_all(log: FlightLog, out_dir: Path, metrics: FlightMetrics | None = None,
+             truth_orientation: Series | None = None) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,6 +176,11 @@ def plot_all(log: FlightLog, out_dir: Path) -> list[Path]:
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     paths.append(_save(fig, out_dir / "commands.png"))
+    if metrics is not None and metrics.vision_only is not None:
+        from uav_corridor.mission.vision_plots import plot_vision_only
+
+        paths += plot_vision_only(log, metrics.vision_only, truth_yaw(truth_orientation),
+                                  out_dir, _save)
     return paths
 
 
@@ -165,12 +194,13 @@ def _save(fig: object, path: Path) -> Path:
 
 def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
                  frames: Sequence[tuple[float, np.ndarray]] = (), title: str = "Flight report",
-                 notes: Sequence[str] = ()) -> ReportFiles:
+                 notes: Sequence[str] = (), truth_orientation: Series | None = None
+                 ) -> ReportFiles:
     """Write report.md, report.html, the plots and the annotated camera frames."""
     import cv2
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = plot_all(log, out_dir)
+    plots = plot_all(log, out_dir, metrics, truth_orientation)
     frame_paths = []
     for i, (t_s, image) in enumerate(frames):
         path = out_dir / f"frame_{i}_{t_s - log.start_s:06.2f}s.png"
@@ -188,11 +218,11 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
     md += ["", "## Metrics", "", "| metric | value |", "| --- | --- |"]
     rows = metric_rows(metrics) + report_rows(log.node_figures.get("bag_recorder", {}))
     md += [f"| {k} | {v} |" for k, v in rows]
-    if log.node_figures:
-        md += ["", "## Nodes (last /diagnostics)", "", "| node | figures |", "| --- | --- |"]
-        for node, values in sorted(log.node_figures.items()):
-            figures = "; ".join(f"{k}: {v}" for k, v in values.items())
-            md.append(f"| {node} | {figures} |")
+    figures = node_rows(log.node_figures)
+    if figures:
+        md += ["", "## Nodes (last /diagnostics)", "", "| node | figure | value | unit |",
+               "| --- | --- | --- | --- |"]
+        md += [f"| {n} | {k} | {v} | {u} |" for n, k, v, u in figures]
     md += ["", "## Plots", ""]
     for path in plots:
         md += [f"![{path.stem}]({path.name})", "", PLOTS[path.name], ""]
@@ -209,7 +239,9 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
         "verdict": verdict, "complete": complete,
         "criteria": [{"name": c.name, "value": c.value, "limit": c.limit, "unit": c.unit,
                       "passed": c.passed} for c in criteria],
-        "metrics": dataclasses.asdict(metrics), "notes": list(notes)}, indent=2,
+        "metrics": dataclasses.asdict(metrics),
+        "vision_only_drift_fraction": metrics.vision_only.drift_fraction
+        if metrics.vision_only is not None else None, "notes": list(notes)}, indent=2,
         default=float, allow_nan=True))
 
     def table(rows: list[tuple[str, ...]], head: tuple[str, ...]) -> str:
@@ -223,10 +255,11 @@ def write_report(log: FlightLog, metrics: FlightMetrics, out_dir: Path,
     parts = [f"<h1>{html.escape(title)}</h1>", f"<p><b>Verdict: {html.escape(verdict)}</b></p>",
              table(crit_rows, ("criterion", "value", "limit", "")), "<h2>Metrics</h2>",
              table(rows, ("metric", "value"))]
-    if log.node_figures:
-        parts += ["<h2>Nodes</h2>", table([(n, "; ".join(f"{k}: {v}" for k, v in vals.items()))
-                                           for n, vals in sorted(log.node_figures.items())],
-                                          ("node", "figures"))]
+    if figures:
+        parts.append("<h2>Nodes (last /diagnostics)</h2>")
+        for node in sorted({n for n, *_ in figures}):
+            parts += [f"<h3>{html.escape(node)}</h3>", table(
+                [(k, v, u) for n, k, v, u in figures if n == node], ("figure", "value", "unit"))]
     parts.append("<h2>Plots</h2>")
     for path in plots:
         parts.append(f'<figure><img src="{path.name}"><figcaption>'

@@ -7,6 +7,7 @@ metadata, which holds the final ones, and replace its last recorded /diagnostics
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +28,7 @@ from uav_corridor.ros.conversions.stamps import stamp_to_s
 REPORT_TOPICS = (*(f"/{t}" for t in (
     topics.SIM_GROUND_TRUTH, topics.ODOMETRY, topics.CORRIDOR_OFFSET, topics.COMMAND,
     topics.MISSION_PHASE, topics.SIM_CONTACT, topics.CONTROLLER_SETPOINT,
-    topics.CAMERA_IMAGE)), topics.DIAGNOSTICS)
+    topics.CAMERA_IMAGE, topics.mocap_pose("uav"))), topics.DIAGNOSTICS)
 
 
 @dataclass
@@ -56,7 +57,7 @@ def read_flight(bag: Path, corridor: CorridorGeometry,
                 camera_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
                 image_every_s: float = 1.0) -> RecordedFlight:
     truth_p, truth_v, truth_q = _Columns(), _Columns(), _Columns()
-    est_p, est_v, setpoint, vision, commands = (_Columns() for _ in range(5))
+    est_p, est_v, setpoint, vision, commands, mocap, est_yaw = (_Columns() for _ in range(7))
     phases: list[tuple[float, str]] = []
     contacts: list[tuple[float, tuple[float, float, float]]] = []
     figures: dict[str, dict[str, str]] = {}
@@ -72,7 +73,14 @@ def read_flight(bag: Path, corridor: CorridorGeometry,
             v.add(est.stamp_s, est.velocity_m_s)
             if name == topics.SIM_GROUND_TRUTH:
                 truth_q.add(est.stamp_s, est.orientation_xyzw)
+            else:
+                x, y, z, w = est.orientation_xyzw
+                est_yaw.add(est.stamp_s, (math.atan2(2 * (w * z + x * y),
+                                                     1 - 2 * (y * y + z * z)),))
                 last_s = max(last_s, est.stamp_s)
+        elif name == topics.mocap_pose("uav"):
+            pos = msg.pose.position
+            mocap.add(stamp_to_s(msg.header.stamp), (pos.x, pos.y, pos.z))
         elif name == topics.CORRIDOR_OFFSET:
             vision.add(stamp_to_s(msg.header.stamp), (msg.vector.y, msg.vector.z))
         elif name == topics.COMMAND:
@@ -103,5 +111,6 @@ def read_flight(bag: Path, corridor: CorridorGeometry,
         estimate_position=est_p.series(3), estimate_velocity=est_v.series(3),
         setpoint_position=setpoint.series(3), vision_offsets=vision.series(2),
         commands=commands.series(5), phases=phase_spans(phases, last_s),
+        mocap_position=mocap.series(3), estimate_yaw=est_yaw.series(1),
         contacts=tuple(contacts), node_figures=figures, camera_offset_m=camera_offset_m)
     return RecordedFlight(log, truth_q.series(4), tuple(images))

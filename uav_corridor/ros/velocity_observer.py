@@ -33,10 +33,10 @@ from uav_corridor.ros.conversions.stamps import stamp_to_s
 from uav_corridor.ros.conversions.vector import vector3_to_offset, velocity_to_twist
 from uav_corridor.ros.conversions.vision_odometry import msg_to_vision_odometry
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
+from uav_corridor.ros.observer_status import describe, status
 from uav_corridor.ros.parameters import declare_config
 from uav_corridor.ros.runner import run_node
 from uav_corridor.util.config import param
-from uav_corridor.util.health import Level
 
 #: events after which the estimate started over (logged as warnings)
 _RESTARTS = {Event.REINITIALISED_GAP: "a gap longer than max_gap_s",
@@ -71,7 +71,8 @@ class VelocityObserver(Node):
         self.config = declare_config(self, VelocityObserverConfig)
         self.core = VelocityEstimator(self.config)
         self.fd = FiniteDifference()
-        self.diagnostics = DiagnosticsPublisher(self, status=self._status)
+        self.diagnostics = DiagnosticsPublisher(
+            self, status=lambda now: status(self.config, self.core, self._last_pose_s, now))
         self._last_pose_s: float | None = None  # node clock when the last pose arrived
         self._pose_stamp_s: float | None = None  # its estimate's stamp
         self._odom_pub = self.create_publisher(Odometry, topics.ODOMETRY, qos.STATE)
@@ -94,14 +95,7 @@ class VelocityObserver(Node):
                                      qos.STATE)
         if self.config.predict_after_s > 0 or self._vision_odometry:
             self.create_timer(1.0 / self.config.predict_rate_hz, self._predict)
-        self.get_logger().info(f"estimating from {pose_topic} with {self._describe()}")
-
-    def _describe(self) -> str:
-        c = self.config
-        text = (f"kalman ({c.kalman.model})" if c.method == "kalman"
-                else f"observer (poles {list(c.observer.poles_rad_s)} rad/s)")
-        return text + (", command input" if c.command.enabled else "") + (
-            f", vision {c.vision.input}" if c.vision.enabled else "")
+        self.get_logger().info(f"estimating from {pose_topic} with {describe(self.config)}")
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -153,7 +147,7 @@ class VelocityObserver(Node):
                                                     self.config.child_frame_id))
         return True
 
-    def _on_frame(self, msg: QuaternionStamped) -> None:
+    def _on_frame(self, msg: QuaternionStamped | Odometry) -> None:
         self._frame_s = max(self._frame_s, stamp_to_s(msg.header.stamp))
 
     def _vision_now_s(self) -> float:
@@ -163,6 +157,7 @@ class VelocityObserver(Node):
                                          + lead)
 
     def _on_vision(self, msg: Odometry) -> None:
+        self._on_frame(msg)  # a frame the vision processed, too
         try:
             step = self.core.add_vision_odometry(msg_to_vision_odometry(msg), self._now_s())
         except (MessageConversionError, EstimationError) as exc:
@@ -195,20 +190,6 @@ class VelocityObserver(Node):
     def _reject(self, key: str, text: str) -> None:
         self.diagnostics.health.count(key)
         self.get_logger().warn(text, throttle_duration_sec=5.0)
-
-    def _status(self, now_s: float) -> tuple[Level, str, dict[str, str]]:
-        extra = {"method": self._describe(), "mode": self.core.mode(now_s) or "none",
-                 "command input active": str(self.core.input_active)}
-        if self._last_pose_s is None:
-            return Level.WARN, "no pose received yet", extra
-        if self.core.mode(now_s) == "vision":
-            return Level.OK, "on vision (no pose)", extra
-        if now_s - self._last_pose_s > self.config.stale_timeout_s:
-            return Level.STALE, f"no pose for {now_s - self._last_pose_s:.2f} s", extra
-        if not self.core.initialised:
-            return Level.WARN, "waiting for a valid pose", extra
-        return Level.OK, "ok", extra
-
 
 CONFIG = VelocityObserverConfig
 NODE = VelocityObserver

@@ -58,7 +58,7 @@ class OdometryParams:
     plane_margin: float = param(0.05, "a track whose two nearest planes are within this "
                                 "fraction of ray length is on an edge: not used", min=0.0,
                                 max=1.0)
-    pixel_noise_px: float = param(0.3, "tracking noise per point (the error model)",
+    pixel_noise_px: float = param(1.0, "tracking noise per point (the error model)",
                                   min=0.01, max=10.0, unit="px")
     reprojection_px: float = param(2.0, "RANSAC inlier threshold of the pose solve",
                                    min=0.1, max=50.0, unit="px")

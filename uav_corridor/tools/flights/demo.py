@@ -74,7 +74,8 @@ def write_demo_report(out_dir: Path, corridor: CorridorGeometry, end: FlightEnd,
     if end.failure:
         notes.append(f"failure: {end.failure}")
     files = write_report(flight.log, metrics, out_dir, frames,
-                         title=f"Corridor flight {out_dir.name}", notes=notes)
+                         title=f"Corridor flight {out_dir.name}", notes=notes,
+                         truth_orientation=flight.truth_orientation)
     criteria = verdict_criteria(metrics)
     complete = end.mission_done and all(c.passed for c in criteria)
     print(f"demo: report {files.markdown} (and {files.html.name}, {len(files.plots)} plots)")
