@@ -178,6 +178,9 @@ def test_a_killed_node_is_restarted_by_its_policy(rig_factory: Any) -> None:
     rig = rig_factory(restart="on-failure")
     assert rig.spin_until(lambda: len(rig.odometry) >= 3)
     assert rig.container.kill("velocity_observer")
+    assert rig.kinds("velocity_observer")[-1] == ("exited", -9)
+    # built again in a thread of its own (the others run on meanwhile), then joins
+    assert rig.spin_until(lambda: ("restarted", -9) in rig.kinds("velocity_observer"))
     assert rig.kinds("velocity_observer")[-3:] == [("exited", -9), ("started", None),
                                                    ("restarted", -9)]
     before = len(rig.odometry)

@@ -85,6 +85,7 @@ class Member:
     exit_codes: list[int] = field(default_factory=list)
     done: bool = False
     last_error: str = ""
+    rebuilding: bool = False  # a restart is being built
 
 
 class Container:
@@ -137,21 +138,61 @@ class Container:
             f"{self.executor_kind} executor" + (", one /clock subscription"
                                                  if self.time_source else ""))
 
+    def _build(self, spec: MemberSpec) -> Node:
+        """A new instance of a member's node, with only its own arguments (any thread)."""
+        node_cls = find_node(spec.executable).load().NODE
+        node = node_cls(context=self.context, use_global_arguments=False,
+                        cli_args=["--ros-args", *spec.ros_args])
+        instrument_timers(node)
+        return node
+
     def _construct(self, member: Member) -> bool:
-        spec = member.spec
+        """Build a member here and now (while starting)."""
         try:
-            node_cls = find_node(spec.executable).load().NODE
-            member.node = node_cls(context=self.context, use_global_arguments=False,
-                                   cli_args=["--ros-args", *spec.ros_args])
+            node = self._build(member.spec)
         except Exception as exc:  # unknown node, bad parameters, ports in use, ...
-            member.node = None
-            member.last_error = _one_line(exc)
-            self._ended(member, CONSTRUCTION_FAILED, member.last_error)
+            self._build_failed(member, exc)
             return False
-        instrument_timers(member.node)
-        self._emit("started", spec.name, detail=f"in container {self.spec.name} "
-                                                f"(pid {os.getpid()})")
+        self._built(member, node)
         return True
+
+    def _built(self, member: Member, node: Node) -> None:
+        member.node = node
+        self._emit("started", member.spec.name, detail=f"in container {self.spec.name} "
+                                                       f"(pid {os.getpid()})")
+        if self.executor is not None:
+            self._attach(member)
+
+    def _build_failed(self, member: Member, exc: BaseException) -> None:
+        member.node = None
+        member.last_error = _one_line(exc)
+        self._ended(member, CONSTRUCTION_FAILED, member.last_error)
+
+    def _rebuild(self, member: Member, exit_code: int) -> None:
+        """A restart, in a thread of its own: building a node takes a while (parameters,
+        sockets, imports) and the other members keep running meanwhile; it joins the
+        executor from the executor's thread."""
+        node, error = None, None
+        try:
+            node = self._build(member.spec)
+        except Exception as exc:
+            error = exc
+
+        def join() -> None:
+            member.rebuilding = False
+            if self._stopping or not self.context.ok() or self.executor is None:
+                if node is not None:
+                    node.destroy_node()
+                return
+            if error is not None:
+                self._build_failed(member, error)
+                return
+            assert node is not None
+            self._built(member, node)
+            self._emit("restarted", member.spec.name, exit_code,
+                       f"restart {member.restarts}/{member.spec.max_restarts}")
+
+        self.call_soon(join)
 
     @staticmethod
     def _uses_sim_time(node: Node) -> bool:
@@ -178,7 +219,8 @@ class Container:
     def spin(self) -> None:
         """Spin until shutdown, a stop request or no member left; a callback that raises
         ends only its own node."""
-        while self.context.ok() and not self._stopping and self.alive():
+        while self.context.ok() and not self._stopping and (
+                self.alive() or any(m.rebuilding for m in self.members.values())):
             self.spin_once(SPIN_STEP_S)
 
     def spin_once(self, timeout_s: float) -> None:
@@ -257,11 +299,14 @@ class Container:
         self._emit("exited", name, exit_code, detail)
         if member.spec.wants_restart(exit_code, member.restarts):
             member.restarts += 1
-            if self.executor is None or self._construct(member):
-                if self.executor is not None:
-                    self._attach(member)
-                self._emit("restarted", name, exit_code,
-                           f"restart {member.restarts}/{member.spec.max_restarts}")
+            if self.executor is None:  # still starting: build it again here
+                if self._construct(member):
+                    self._emit("restarted", name, exit_code,
+                               f"restart {member.restarts}/{member.spec.max_restarts}")
+            else:
+                member.rebuilding = True
+                threading.Thread(target=self._rebuild, args=(member, exit_code),
+                                 name=f"restart-{name}", daemon=True).start()
             return
         member.done = True
         if member.spec.required:
