@@ -162,5 +162,7 @@ corridor_pose_node:
       max_gap_s: 1.0
       # an ungated hypothesis outside the gate that beats the gated choice by this score contradicts the track (range 0.0 .. 1000.0)
       reset_margin: 4.0
-      # consecutive contradicting frames after which the track is lost (range 1 .. 100000)
+      # contradicting frames (of the last contradiction_window) after which the track is lost (range 1 .. 100000)
       max_contradictions: 3
+      # frames over which contradictions are counted (range 1 .. 100000)
+      contradiction_window: 6

@@ -112,7 +112,9 @@ def test_graph_matches_truth_and_the_library(
         sequence: tuple[Path, list[SequenceFrame]]) -> None:
     directory, frames = sequence
     recorder = Recorder(ros_context, executor)
-    start_graph(ros_context, executor, directory)
+    # unrelated poses cycling and compared with the library frame by frame: no temporal gate
+    # (test_corridor_pose_tracking.py plays a real sequence with it)
+    start_graph(ros_context, executor, directory, tracking__enabled=False)
 
     def every_frame_seen() -> bool:
         seen = {f.digest for _, f in recorder.matched("offset", frames)}

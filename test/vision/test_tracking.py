@@ -91,3 +91,31 @@ def test_disabled_gives_no_prior() -> None:
     tracker = OffsetTracker(dataclasses.replace(TrackingParams(), enabled=False))
     assert tracker.update(result(0.1, 0.1), 0.0).status is TrackStatus.LOST
     assert tracker.prior(0.1) is None
+
+
+def test_frames_that_keep_disagreeing_confidently_reset_the_track() -> None:
+    """Frames alternating between one in the gate and a confident one outside it (nothing of
+    the latter's in the gate): the track is lost once 3 of the last 6 contradict it."""
+    tracker = OffsetTracker(TrackingParams(max_contradictions=3, contradiction_window=6,
+                                           max_misses=100))
+    tracker.update(result(0.5, 0.5), 0.0)
+    statuses = []
+    for k in range(1, 7):
+        prior = tracker.prior(0.1 * k)
+        if k % 2:
+            frame = result(None, None, hypotheses=((-0.3, 0.0, 9.0),))
+            frame = dataclasses.replace(frame, confidence=0.95)
+        else:
+            frame = result(0.5, 0.5)
+        statuses.append(tracker.update(frame, 0.1 * k, prior).status)
+    assert statuses[:4] == [TrackStatus.COASTING, TrackStatus.TRACKING,
+                            TrackStatus.COASTING, TrackStatus.TRACKING]
+    assert statuses[4] is TrackStatus.RESET
+    unsure = OffsetTracker(TrackingParams(max_contradictions=3, max_misses=100))
+    unsure.update(result(0.5, 0.5), 0.0)
+    for k in range(1, 7):                 # the same, but the frames alone are not sure
+        prior = unsure.prior(0.1 * k)
+        frame = dataclasses.replace(result(None, None, hypotheses=((-0.3, 0.0, 9.0),)),
+                                    confidence=0.5)
+        state = unsure.update(frame if k % 2 else result(0.5, 0.5), 0.1 * k, prior)
+    assert state.status is TrackStatus.TRACKING

@@ -14,7 +14,8 @@ nothing and its reason is counted.
 The temporal gate (`vision.tracking.OffsetTracker`, `tracking.*`, on by default): the
 tracked offsets and their velocity gate each frame's cross-section hypotheses, so a door or
 a light strip passing the camera does not make the offsets jump; the track resets cleanly
-when it is lost (a jump in the stamps backwards, too many frames outside the gate).
+when it is lost (a jump in the stamps backwards, too many frames outside the gate, frames that
+keep contradicting it), and that frame is estimated again without the gate to start anew.
 """
 
 from __future__ import annotations
@@ -104,20 +105,25 @@ class CorridorPoseNode(VisionNode):
             self.track.reset()                       # the clock jumped back (bag loop)
         prior = self.track.prior(stamp_s)
         try:
-            result = self.estimator_for(camera).estimate_pose(
-                cloud_to_segments(inputs["segments"]),
-                point_to_vanishing_point(inputs["vanishing_point"]),
-                quaternion_to_rotation(inputs["rotation"]), prior=prior)
+            args = (cloud_to_segments(inputs["segments"]),
+                    point_to_vanishing_point(inputs["vanishing_point"]),
+                    quaternion_to_rotation(inputs["rotation"]))
+            estimator = self.estimator_for(camera)
+            result = estimator.estimate_pose(*args, prior=prior)
+            status = self.track.update(result, stamp_s, prior).status
+            if status is TrackStatus.RESET:        # the frames disagreed: start again here
+                self.diagnostics.health.count("track lost")
+                result = estimator.estimate_pose(*args)
+                status = self.track.update(result, stamp_s).status
         except (MessageConversionError, VisionError) as exc:
             self.warn("bad input", f"skipping frame: {exc}")
             return
         except Exception as exc:  # a library bug must not stop the pose output for good
             self.internal_error(exc)
             return
-        self._track_status = self.track.update(result, stamp_s, prior).status
-        if self._track_status in (TrackStatus.STARTED, TrackStatus.RESET):
-            self.diagnostics.health.count("track started" if self._track_status is
-                                          TrackStatus.STARTED else "track lost")
+        self._track_status = status
+        if status is TrackStatus.STARTED:
+            self.diagnostics.health.count("track started")
         if not result.ok:
             if result.reason is not None:
                 self.count_failure(result.reason, result.failure)

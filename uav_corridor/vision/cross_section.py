@@ -153,8 +153,9 @@ def choose(cand: Candidates, p: CrossSectionParams, aspect: float | None = None,
     if prior is not None:                  # the temporal gate: ruled out beyond, pulled in
         dy, dz = y_r - prior.lateral, z_r - prior.vertical
         inside = feasible & (np.abs(dy) <= prior.gate) & (np.abs(dz) <= prior.gate)
-        if not inside.any():
-            return Choice(None, hyps, math.nan, math.nan, FailureReason.OUTSIDE_GATE,
+        if not inside.any():           # what the frame alone says, and how sure it is
+            margin = _margin(score, hyps[0], y_r, z_r, null, p.distinct_offset)
+            return Choice(None, hyps, margin, _logistic(margin), FailureReason.OUTSIDE_GATE,
                           f"best y_r {hyps[0].lateral:+.2f} z_r {hyps[0].vertical:+.2f}, "
                           f"gate {prior.gate:.2f} around y_r {prior.lateral:+.2f} "
                           f"z_r {prior.vertical:+.2f}")
@@ -163,14 +164,8 @@ def choose(cand: Candidates, p: CrossSectionParams, aspect: float | None = None,
         chosen = _distinct(rank, p.distinct_offset, fields, 1)[0]
     else:
         rank, chosen = score, hyps[0]
-    # the posterior of the chosen cross-section (every hypothesis within distinct_offset of
-    # it) against all others and against too few corners among the lines
-    same = (np.abs(y_r - chosen.lateral) <= p.distinct_offset) & \
-        (np.abs(z_r - chosen.vertical) <= p.distinct_offset)
-    support_for = _logsumexp(rank[same])
-    against = np.logaddexp(_logsumexp(rank[~same]), null)
-    margin = support_for - against
-    confidence = 1.0 / (1.0 + math.exp(-min(max(margin, -50.0), 50.0)))
+    margin = _margin(rank, chosen, y_r, z_r, null, p.distinct_offset)
+    confidence = _logistic(margin)
     if confidence < p.min_confidence:
         others = [h for h in hyps if h is not chosen]
         alt = f"y_r {others[0].lateral:+.2f} z_r {others[0].vertical:+.2f}" if others else \
@@ -202,6 +197,18 @@ def _distinct(rank: np.ndarray, distinct: float, fields: tuple, limit: int = MAX
                      index[k].tolist(), y_r[k].tolist(), z_r[k].tolist(),
                      log_aspect[k].tolist(), residual, n_lines[k].tolist(), chi2[k].tolist(),
                      score[k].tolist(), strict=True))
+
+
+def _margin(rank: np.ndarray, chosen: Hypothesis, y_r: np.ndarray, z_r: np.ndarray,
+            null: float, distinct: float) -> float:
+    """Log odds of the chosen cross-section (every hypothesis within `distinct` of it)
+    against all other hypotheses and against too few corners among the lines (`null`)."""
+    same = (np.abs(y_r - chosen.lateral) <= distinct) & (np.abs(z_r - chosen.vertical) <= distinct)
+    return _logsumexp(rank[same]) - float(np.logaddexp(_logsumexp(rank[~same]), null))
+
+
+def _logistic(margin: float) -> float:
+    return 1.0 / (1.0 + math.exp(-min(max(margin, -50.0), 50.0)))
 
 
 def _logsumexp(x: np.ndarray) -> float:

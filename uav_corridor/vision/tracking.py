@@ -12,9 +12,12 @@ beyond `gate` + `gate_growth_per_s` x dt, a Gaussian pull of width `sigma` insid
 top or a light strip that would make a clearly different cross-section for a frame or two
 is not taken. The velocity is an alpha-beta filter on the accepted offsets. The track is
 *lost* (a clean reset: no prior, no velocity) after `max_misses` consecutive frames without
-an estimate in the gate, after `max_gap_s` without one, or after `max_contradictions`
-consecutive frames whose best ungated hypothesis lies outside the gate and beats the gated
-choice by `reset_margin` (the track, not the frame, was wrong).
+an estimate in the gate, after `max_gap_s` without one, or when `max_contradictions` of the
+last `contradiction_window` frames contradict it (the track, not the frames, was wrong): the
+frame's best ungated hypothesis lies outside the gate and either beats the gated choice by
+`reset_margin`, or there was no gated choice and the frame alone is at least
+`start_confidence` sure of it. `update` says `RESET`; the caller may then estimate the frame
+again without the prior and give that to `update` to start the next track at once.
 
 Frames: offsets y_r, z_r normalised (vision.types.CorridorResult); stamps in seconds.
 """
@@ -23,10 +26,11 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from uav_corridor.util.config import param
-from uav_corridor.vision.types import CorridorResult, OffsetPrior
+from uav_corridor.vision.types import CorridorResult, FailureReason, OffsetPrior
 
 
 @dataclass(frozen=True)
@@ -55,8 +59,11 @@ class TrackingParams:
     reset_margin: float = param(4.0, "an ungated hypothesis outside the gate that beats the "
                                      "gated choice by this score contradicts the track",
                                 min=0.0, max=1000.0)
-    max_contradictions: int = param(3, "consecutive contradicting frames after which the "
-                                       "track is lost", min=1, max=100000)
+    max_contradictions: int = param(3, "contradicting frames (of the last "
+                                       "contradiction_window) after which the track is lost",
+                                    min=1, max=100000)
+    contradiction_window: int = param(6, "frames over which contradictions are counted",
+                                      min=1, max=100000)
 
 
 class TrackStatus(enum.Enum):
@@ -75,7 +82,7 @@ class TrackState:
     lateral_rate_per_s: float
     vertical_rate_per_s: float
     misses: int
-    contradictions: int
+    contradictions: int             # of the last contradiction_window frames
 
 
 class OffsetTracker:
@@ -91,7 +98,8 @@ class OffsetTracker:
         self._z: float | None = None
         self._vy = self._vz = 0.0
         self._stamp_s = -math.inf
-        self._misses = self._contradictions = 0
+        self._misses = 0
+        self._recent: deque[bool] = deque(maxlen=self.params.contradiction_window)
 
     @property
     def tracking(self) -> bool:
@@ -127,11 +135,8 @@ class OffsetTracker:
                 self._accept(result, stamp_s, fresh=True)
                 return self._state(TrackStatus.STARTED)
             return self._state(TrackStatus.LOST)
-        if result.ok and prior is not None and self._contradicted(result, prior):
-            self._contradictions += 1
-        else:
-            self._contradictions = 0
-        if self._contradictions >= p.max_contradictions:
+        self._recent.append(prior is not None and self._contradicted(result, prior))
+        if sum(self._recent) >= p.max_contradictions:
             return self._lose()
         if result.ok:
             self._accept(result, stamp_s, fresh=False)
@@ -142,12 +147,18 @@ class OffsetTracker:
         return self._state(TrackStatus.COASTING)
 
     def _contradicted(self, result: CorridorResult, prior: OffsetPrior) -> bool:
-        """The best ungated hypothesis is outside the gate and clearly better."""
-        if not result.hypotheses or result.score is None:
+        """The best ungated hypothesis is outside the gate and clearly better than the gated
+        choice, or sure of itself when nothing was in the gate."""
+        if not result.hypotheses:
             return False
         y, z, score = result.hypotheses[0]
         outside = abs(y - prior.lateral) > prior.gate or abs(z - prior.vertical) > prior.gate
-        return outside and score - result.score > self.params.reset_margin
+        if not outside:
+            return False
+        if result.ok:
+            return result.score is not None and score - result.score > self.params.reset_margin
+        return result.reason is FailureReason.OUTSIDE_GATE and \
+            (result.confidence or 0.0) >= self.params.start_confidence
 
     def _accept(self, result: CorridorResult, stamp_s: float, fresh: bool) -> None:
         p = self.params
@@ -171,4 +182,4 @@ class OffsetTracker:
 
     def _state(self, status: TrackStatus) -> TrackState:
         return TrackState(status, self._y, self._z, self._vy, self._vz, self._misses,
-                          self._contradictions)
+                          sum(self._recent))

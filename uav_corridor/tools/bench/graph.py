@@ -158,7 +158,9 @@ def _run_rate(directory: Path, rate_hz: float, encoding: str, seconds: float,
                  "--params-file", str(config_file("vanishing_point_node.yaml"))],
                  log_dir=log_dir),
              NodeProcess("corridor_pose_node", [
-                 "--params-file", str(config_file("corridor_pose_node.yaml"))],
+                 "--params-file", str(config_file("corridor_pose_node.yaml")),
+                 # the frames are unrelated poses cycling: no temporal gate (issue 14)
+                 "-p", "tracking.enabled:=false"],
                  log_dir=log_dir)]
     context = Context()
     rclpy.init(context=context)
