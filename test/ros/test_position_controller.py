@@ -26,7 +26,6 @@ from uav_corridor.ros.conversions.stamps import s_to_stamp
 from uav_corridor.ros.position_controller import PositionControllerNode, resolve_vehicle
 from uav_corridor.ros.testing import node_parameters
 
-
 #: sim-time step of the harness: one 200 Hz controller period
 DT = 0.005
 

@@ -218,6 +218,9 @@ def test_on_vision_odometry_alone_the_estimate_is_predicted_to_now(
         h.set_time(T0 + 0.01 * i)
         h.feed_pose(PoseMeasurement(T0 + 0.01 * i, world(T0 + 0.01 * i), level),
                     "initialised" if i == 0 else "updated")
+    # the node has handled the poses; their odometry may still be on its way to the probe
+    assert h.spin_until(lambda: bool(h.odometry) and stamp_to_s(
+        h.odometry[-1].header.stamp) == pytest.approx(T0 + 0.49, abs=1e-6), 5.0)
     for k in range(1, 31):
         stamp, now = T0 + 0.5 + 0.1 * k, T0 + 0.6 + 0.1 * k
         h.set_time(now)
@@ -228,7 +231,9 @@ def test_on_vision_odometry_alone_the_estimate_is_predicted_to_now(
             m, s_to_stamp(stamp), "corridor", "base_link").header))
         before = len(h.odometry)
         vision.publish(vision_odometry_to_msg(m, s_to_stamp(stamp), "corridor", "base_link"))
-        assert h.spin_until(lambda b=before: len(h.odometry) > b, 5.0), k
+        # outputs of the previous step (a prediction timer's too) may still be arriving
+        assert h.spin_until(lambda b=before, t=now: len(h.odometry) > b and stamp_to_s(
+            h.odometry[-1].header.stamp) >= t - 1e-6, 5.0), k
         assert stamp_to_s(h.odometry[-1].header.stamp) == pytest.approx(now, abs=1e-6)
     assert h.counter("vision_position_rejected") == 1
     last = odometry_to_estimate(h.odometry[-1])

@@ -58,6 +58,8 @@ AUDITED = {
     ("tools/bench/control.py", "bench_latency"): "benchmark receiver bound to 127.0.0.1",
     ("tools/bench/sim.py", "__init__"): "benchmark radio sender to loopback (tool)",
     ("tools/bench/sim.py", "run"): "benchmark Vicon sink bound to 127.0.0.1",
+    ("tools/bench/station_wire.py", "_relay"): "benchmark timing relays bound to 127.0.0.1 "
+                                                 "(tool)",
     ("faults/udp_proxy.py", "__init__"): "fault proxy link (test tool): both sockets bound to "
                                          "127.0.0.1, the target socket connect()ed",
     ("faults/mjpeg_relay.py", "_run"): "fault relay's client of the sim's video link (tool)",

@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out"),
                         help="parent directory of the run's output directory")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--mocap-everywhere", action="store_true",
+                        help="the old all-mocap flight: the Vicon covers the corridor too, "
+                             "the controller flies the centre line (default: mocap in the "
+                             "room only, the corridor on the camera alone, there and back)")
     parser.add_argument("--foxglove", action="store_true",
                         help="also run foxglove_bridge: watch the flight live in Foxglove "
                              "(ws://127.0.0.1:8765, layout config/foxglove/corridor_demo.json)")
@@ -54,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--speed and --duration must be positive")
     options = DemoOptions(args.vehicle, args.platform, args.radio, args.speed,
                           args.headless_fast, args.duration, args.corridor_length, args.hover,
-                          args.free_ports, args.camera_rate)
+                          args.free_ports, args.camera_rate,
+                          vision_only=not args.mocap_everywhere)
     out_dir = (args.out / time.strftime("%Y%m%d-%H%M%S")).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     return fly_demo(options, out_dir, quiet=args.quiet, foxglove=args.foxglove)

@@ -39,6 +39,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rclpy.time_source import TimeSource
 
 from uav_corridor.graph.container_file import ContainerFile, MemberSpec, read_container_file
@@ -54,6 +55,7 @@ from uav_corridor.ros.runner import (
     executor_kind_for,
     make_executor,
     quiet_sigint,
+    spin_for,
 )
 from uav_corridor.ros.timing import instrument_timers
 from uav_corridor.util.health import Level
@@ -107,6 +109,7 @@ class Container:
         # destroyed members, kept a while: the EventsExecutor may still run a callback of one
         # that it had queued before the removal (that raises InvalidHandle: ignored)
         self._departed: list[tuple[Node, float]] = []
+        self._turn = Future()  # done when the container must stop
 
     # --- loading -----------------------------------------------------------------------------
     def start(self) -> None:
@@ -224,11 +227,12 @@ class Container:
             self.spin_once(SPIN_STEP_S)
 
     def spin_once(self, timeout_s: float) -> None:
-        """One turn of the executor; an exception out of a member's callback ends that
-        member (reported, restarted by its policy) instead of the container."""
+        """Callbacks for `timeout_s` (less if `stop` comes); an exception out of a member's
+        callback ends that member (reported, restarted by its policy), not the container."""
         assert self.executor is not None
+        self._turn = Future()  # a fresh one: every turn adds a done-callback to it
         try:
-            self.executor.spin_once(timeout_sec=timeout_s)
+            spin_for(self.executor, timeout_s, self._turn)
         except (KeyboardInterrupt, ExternalShutdownException):
             raise
         except Exception as exc:
@@ -240,6 +244,8 @@ class Container:
     def stop(self) -> None:
         """Ask the spin loop to end (from the executor's thread)."""
         self._stopping = True
+        if not self._turn.done():
+            self._turn.set_result(True)  # ends the turn in progress
 
     def call_soon(self, fn: Callable[[], Any]) -> None:
         """Run `fn` on the executor's thread (thread-safe)."""

@@ -8,7 +8,7 @@ executors instead (the graph file's `executor:` key sets it per process).
 
 Two behaviours of the installed EventsExecutor (rclpy 7.1, Jazzy) shape `spin`:
 - `spin()` and `spin_once()` without a timeout busy-wait (a core at 80 % with nothing to
-  do), so the loop here calls `spin_once(timeout_sec=...)`, which sleeps;
+  do), so the loop here spins for a bounded time (`spin_for`), which sleeps when idle;
 - it refuses guard conditions ("Guard conditions not supported"), so a node that has one
   runs on `SingleThreadedExecutor` (`executor_kind_for`); `ros.wakeup.Wakeup` is the way for
   a node's own threads to wake any executor;
@@ -39,6 +39,7 @@ from rclpy.executors import (
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
+from rclpy.task import Future
 
 from uav_corridor.ros.timing import instrument_timers
 
@@ -115,6 +116,17 @@ def make_executor(kind: str, context: Context | None = None, threads: int = 2) -
     raise ExecutorChoiceError(f"unknown executor {kind!r}: one of {', '.join(EXECUTORS)}")
 
 
+def spin_for(executor: Executor, duration_s: float, until: Future | None = None) -> None:
+    """Run callbacks for `duration_s` (or until `until` is done), sleeping when idle.
+
+    `spin_until_future_complete` with a timeout lets the EventsExecutor run every callback
+    that comes in that time in one call (a fifth less CPU per message than a `spin_once` per
+    callback, measured at 2000 messages/s); a fresh future each time, since every call adds
+    a done-callback to it."""
+    executor.spin_until_future_complete(until if until is not None else Future(),
+                                        timeout_sec=duration_s)
+
+
 def quiet_sigint() -> None:
     """Let SIGINT only shut rclpy down (its handler does), not also raise KeyboardInterrupt
     in whatever callback runs then: the spin loop ends with ExternalShutdownException and
@@ -134,7 +146,7 @@ def spin(executor: Executor, context: Context, step_s: float = SPIN_STEP_S) -> N
     between events (see the module docstring)."""
     while context.ok():
         try:
-            executor.spin_once(timeout_sec=step_s)
+            spin_for(executor, step_s)
         except (KeyboardInterrupt, ExternalShutdownException):
             raise
         except Exception:

@@ -9,8 +9,8 @@ After the flight `latencies_ms` matches them: a SET_ATTITUDE_TARGET's thrust is 
 the recorded commands (/cmd/attitude_thrust in the bag, in order), whose stamp is the
 odometry's, which is the pose's, which is Vicon frame n's time (`stamp_mode: frame_number`,
 n = stamp x rate); the latency of frame n is the first radio frame carrying a command
-computed from it, less the datagram's hand-over. DSM2 frames leave on the radio's own 11 ms timer and carry no
-stamp, so only MAVLink is timed.
+computed from it, less the datagram's hand-over. DSM2 frames leave on the radio's own 11 ms
+timer and carry no stamp, so only MAVLink is timed.
 """
 
 from __future__ import annotations

@@ -262,7 +262,9 @@ def node_restarted(rec: FaultFlightRecord, ev: FlightEvidence, node: str) -> Che
     reports = [s.t_s for s in ev.samples(node) if s.t_s > t_back]
     watched = ("mocap_bridge", "velocity_observer", "position_controller", "camera_node",
                "sim_node", "radio_bridge")
-    alive = all(any(t_kill <= s.t_s <= max(t_back, t_kill + 1.0) for s in ev.samples(name))
+    # every other node reported within two of its 1 Hz /diagnostics periods of the kill
+    # (a container building a restarted member may skip one beat; its loop runs on)
+    alive = all(any(t_kill <= s.t_s <= max(t_back, t_kill + 2.0) for s in ev.samples(name))
                 for name in watched if name != node)
     ok = (bool(restarted) and all(e["exit_code"] == -9 for e in exits if e["name"] == node)
           and not others and bool(reports) and alive)
