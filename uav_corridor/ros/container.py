@@ -17,34 +17,42 @@ Shared clock: a node normally subscribes /clock itself under use_sim_time; in a 
 the container's own node does it once and sets every member's clock (each member's
 TimeSource is detached from /clock after construction), so a /clock message costs one
 callback per process instead of one per node.
+
+What the container knows of each member, its events and how a member is built:
+`ros.container_members`.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import os
 import sys
 import threading
-import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rclpy.time_source import TimeSource
 
-from uav_corridor.graph.container_file import ContainerFile, MemberSpec, read_container_file
+from uav_corridor.graph.container_file import ContainerFile, read_container_file
 from uav_corridor.graph.spec import GraphFileError
-from uav_corridor.nodes import find_node
+from uav_corridor.ros.container_members import (
+    CALLBACK_RAISED,
+    CONSTRUCTION_FAILED,
+    ContainerEvent,
+    Departed,
+    Member,
+    build_node,
+    event_writer,
+    innermost_owner,
+    one_line,
+)
 from uav_corridor.ros.diagnostics import DiagnosticsPublisher
 from uav_corridor.ros.runner import (
     SPIN_STEP_S,
@@ -57,37 +65,9 @@ from uav_corridor.ros.runner import (
     quiet_sigint,
     spin_for,
 )
-from uav_corridor.ros.timing import instrument_timers
 from uav_corridor.util.health import Level
 
-#: exit codes reported for a node: bad construction (as run_node), an exception in a callback
-CONSTRUCTION_FAILED = 2
-CALLBACK_RAISED = 1
-#: how long a destroyed member's late callbacks are recognised (and ignored)
-DEPARTED_KEEP_S = 10.0
-
-
-@dataclass(frozen=True)
-class ContainerEvent:
-    kind: str  # started, exited, restarted, failed
-    name: str
-    exit_code: int | None = None
-    detail: str = ""
-
-    def to_json(self) -> str:
-        return json.dumps({"kind": self.kind, "name": self.name, "exit_code": self.exit_code,
-                           "detail": self.detail})
-
-
-@dataclass
-class Member:
-    spec: MemberSpec
-    node: Node | None = None
-    restarts: int = 0
-    exit_codes: list[int] = field(default_factory=list)
-    done: bool = False
-    last_error: str = ""
-    rebuilding: bool = False  # a restart is being built
+__all__ = ["Container", "ContainerEvent", "main"]
 
 
 class Container:
@@ -106,9 +86,7 @@ class Container:
         self.executor: Executor | None = None
         self.executor_kind = ""
         self._stopping = False
-        # destroyed members, kept a while: the EventsExecutor may still run a callback of one
-        # that it had queued before the removal (that raises InvalidHandle: ignored)
-        self._departed: list[tuple[Node, float]] = []
+        self._departed = Departed()  # destroyed members (their late callbacks are ignored)
         self._turn = Future()  # done when the container must stop
 
     # --- loading -----------------------------------------------------------------------------
@@ -141,18 +119,10 @@ class Container:
             f"{self.executor_kind} executor" + (", one /clock subscription"
                                                  if self.time_source else ""))
 
-    def _build(self, spec: MemberSpec) -> Node:
-        """A new instance of a member's node, with only its own arguments (any thread)."""
-        node_cls = find_node(spec.executable).load().NODE
-        node = node_cls(context=self.context, use_global_arguments=False,
-                        cli_args=["--ros-args", *spec.ros_args])
-        instrument_timers(node)
-        return node
-
     def _construct(self, member: Member) -> bool:
         """Build a member here and now (while starting)."""
         try:
-            node = self._build(member.spec)
+            node = build_node(member.spec, self.context)
         except Exception as exc:  # unknown node, bad parameters, ports in use, ...
             self._build_failed(member, exc)
             return False
@@ -168,7 +138,7 @@ class Container:
 
     def _build_failed(self, member: Member, exc: BaseException) -> None:
         member.node = None
-        member.last_error = _one_line(exc)
+        member.last_error = one_line(exc)
         self._ended(member, CONSTRUCTION_FAILED, member.last_error)
 
     def _rebuild(self, member: Member, exit_code: int) -> None:
@@ -177,7 +147,7 @@ class Container:
         executor from the executor's thread."""
         node, error = None, None
         try:
-            node = self._build(member.spec)
+            node = build_node(member.spec, self.context)
         except Exception as exc:
             error = exc
 
@@ -265,7 +235,7 @@ class Container:
         if not self.context.ok():  # a callback cut short by the shutdown: not a crash
             self._stopping = True
             return
-        if self._from_departed(exc):
+        if self._departed.owns(exc, self._live_by_id()):
             return  # a late callback of a node already destroyed
         name = self._culprit(exc)
         text = "".join(traceback.format_exception(exc)).rstrip()
@@ -275,29 +245,19 @@ class Container:
                 logger.error(f"a callback raised and no node of the container owns it:\n{text}")
             raise exc
         member = self.members[name]
-        member.last_error = _one_line(exc)
+        member.last_error = one_line(exc)
         if logger is not None:
             logger.error(f"node {name} raised out of a callback:\n{text}")
         self._destroy(member)
         self._ended(member, CALLBACK_RAISED, member.last_error)
 
+    def _live_by_id(self) -> dict[int, str]:
+        return {id(m.node): name for name, m in self.members.items() if m.node is not None}
+
     def _culprit(self, exc: BaseException) -> str | None:
         """The member whose code raised: the innermost frame of the traceback that runs a
         method of a member node (or of an object holding one as `_node`)."""
-        by_id = {id(m.node): name for name, m in self.members.items() if m.node is not None}
-        return _innermost_owner(exc, by_id)
-
-    def _from_departed(self, exc: BaseException) -> bool:
-        """Whether the exception is a late callback of a destroyed member: raised in its
-        code, or an InvalidHandle the executor met taking a message for it (no frame of
-        ours then)."""
-        now = time.monotonic()
-        self._departed = [(n, t) for n, t in self._departed if now - t < DEPARTED_KEEP_S]
-        if not self._departed:
-            return False
-        if _innermost_owner(exc, {id(n): "" for n, _ in self._departed}) is not None:
-            return True
-        return isinstance(exc, InvalidHandle) and self._culprit(exc) is None
+        return innermost_owner(exc, self._live_by_id())
 
     def _ended(self, member: Member, exit_code: int, detail: str) -> None:
         member.exit_codes.append(exit_code)
@@ -326,7 +286,7 @@ class Container:
             self.time_source._associated_clocks.discard(node.get_clock())
         if self.executor is not None:
             self.executor.remove_node(node)
-        self._departed.append((node, time.monotonic()))
+        self._departed.add(node)
         try:
             node.destroy_node()
         except Exception as exc:  # a half-broken node: it goes anyway
@@ -360,42 +320,11 @@ class Container:
         values = {"executor": self.executor_kind, "shared clock": str(self.time_source is not
                                                                       None)}
         for name, m in self.members.items():
-            state = "running" if m.node is not None else ("ended" if m.done else "restarting")
-            values[f"{name}"] = f"{state}, {m.restarts} restarts" + (
-                f", last error: {m.last_error}" if m.last_error else "")
+            values[name] = m.status()
         down = [n for n, m in self.members.items() if m.node is None]
         if down:
             return Level.WARN, f"not running: {', '.join(down)}", values
         return Level.OK, f"{len(self.members)} nodes running", values
-
-
-def _innermost_owner(exc: BaseException, by_id: dict[int, str]) -> str | None:
-    """by_id[id(obj)] of the innermost traceback frame running a method of such an obj (or
-    of an object holding one as `_node`), None if no frame does."""
-    found = None
-    tb = exc.__traceback__
-    while tb is not None:
-        owner = tb.tb_frame.f_locals.get("self")
-        for candidate in (owner, getattr(owner, "_node", None)):
-            if candidate is not None and id(candidate) in by_id:
-                found = by_id[id(candidate)]
-                break
-        tb = tb.tb_next
-    return found
-
-
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"
-
-
-def _event_writer(fd: int | None) -> Callable[[ContainerEvent], None]:
-    def write(event: ContainerEvent) -> None:
-        if fd is None:
-            return
-        with contextlib.suppress(OSError):  # nobody listens any more: the log has it
-            os.write(fd, (event.to_json() + "\n").encode())
-    return write
 
 
 def _read_control(fd: int, container: Container) -> None:
@@ -427,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
     quiet_sigint()
     rclpy.init(args=[f"container_{spec.name}"])
     context = rclpy.get_default_context()
-    container = Container(spec, context, _event_writer(args.events_fd), kind)
+    container = Container(spec, context, event_writer(args.events_fd), kind)
     try:
         container.start()
         if args.control_fd is not None:
@@ -439,9 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         container.shutdown()
         rclpy.try_shutdown()
-    failed = any(m.done and m.exit_codes and m.exit_codes[-1] != 0 and m.spec.required
-                 for m in container.members.values())
-    return 1 if failed else 0
+    return 1 if any(m.failed() for m in container.members.values()) else 0
 
 
 if __name__ == "__main__":
