@@ -7,37 +7,20 @@ gets its own Context and executor; nothing is left initialised between tests.
 
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
-_DOMAIN_LOCK = None
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
-
-def _claim_domain_id() -> int:
-    global _DOMAIN_LOCK
-    candidates = list(range(1, 101))
-    random.Random(os.getpid()).shuffle(candidates)
-    for domain_id in candidates:
-        handle = open(f"/tmp/uav_corridor_ros_domain_{domain_id}.lock", "w")  # noqa: SIM115
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        _DOMAIN_LOCK = handle  # held until the test process exits
-        return domain_id
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+_DOMAIN_CLAIM = None  # held until the test process exits
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    global _DOMAIN_CLAIM
+    _DOMAIN_CLAIM = isolate_ros_domain()
     os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
 
 

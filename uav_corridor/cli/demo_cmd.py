@@ -15,6 +15,7 @@ from pathlib import Path
 
 from uav_corridor.mission.demo import VEHICLES, DemoOptions
 from uav_corridor.tools.errors import UsageError
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera-rate", type=float, default=0.0, metavar="HZ",
                         help="camera frame rate [Hz] (default: the sim's, 30)")
     parser.add_argument("--free-ports", action="store_true",
-                        help="pick free ports for every link (parallel runs, tests)")
+                        help="pick free ports for every link and a free ROS_DOMAIN_ID "
+                             "(parallel runs, tests)")
     parser.add_argument("--out", type=Path, default=Path("out"),
                         help="parent directory of the run's output directory")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
@@ -60,6 +62,9 @@ def run(args: argparse.Namespace) -> int:
                           args.headless_fast, args.duration, args.corridor_length, args.hover,
                           args.free_ports, args.camera_rate,
                           vision_only=not args.mocap_everywhere)
+    if args.free_ports:  # and a DDS domain of its own: graphs side by side stay apart
+        claim = isolate_ros_domain()
+        print(f"demo: ROS_DOMAIN_ID {claim.domain_id} (--free-ports)")
     out_dir = (args.out / time.strftime("%Y%m%d-%H%M%S")).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     return fly_demo(options, out_dir, quiet=args.quiet, foxglove=args.foxglove)

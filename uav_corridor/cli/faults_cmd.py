@@ -4,7 +4,8 @@
     uav-corridor faults ride_through mocap_lost radio_lost --out out/faults
     uav-corridor faults --script my_faults.yaml --name my_test --radio mavlink
 
-Each scenario is one flight of the demo graph (fast mode, short corridor, free ports) with
+Each scenario is one flight of the demo graph (fast mode, short corridor, free ports, a
+ROS_DOMAIN_ID of its own: `util.ros_domain`) with
 the fault proxy and relay spliced into its links (`uav_corridor.faults`). The output
 directory of each flight holds the bag, the node logs and faults.json (what was injected
 when, the proxy counters, the thresholds and every check with its measured value). Exit
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from uav_corridor.tools.errors import UsageError
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
 if TYPE_CHECKING:
     from uav_corridor.faults.scenarios import Scenario
@@ -70,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise UsageError(f"unknown scenarios {unknown} (one of {sorted(SCENARIOS)})")
         scenarios = [SCENARIOS[n] for n in (args.scenarios or SCENARIOS)]
+    claim = isolate_ros_domain()  # flights side by side on one machine never mix
+    print(f"faults: ROS_DOMAIN_ID {claim.domain_id}")
     stamp = time.strftime("%Y%m%d-%H%M%S")
     failed = 0
     for scenario in scenarios:
