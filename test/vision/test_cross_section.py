@@ -10,8 +10,8 @@ import pytest
 
 from uav_corridor.vision import FailureReason, OffsetPrior
 from uav_corridor.vision.cross_section import choose
+from uav_corridor.vision.params import CrossSectionParams
 from uav_corridor.vision.principal import Candidates
-from uav_corridor.vision.types import CrossSectionParams
 
 W, H = 1.0, 1.25
 

@@ -31,7 +31,8 @@ import yaml
 
 from uav_corridor.common.camera_model import CameraInfoError, CameraModel
 from uav_corridor.tools.errors import UsageError
-from uav_corridor.vision.types import EstimatorParams, VisionError
+from uav_corridor.vision.params import EstimatorParams
+from uav_corridor.vision.types import VisionError
 
 # --- parameter overrides --------------------------------------------------------------------
 

@@ -12,23 +12,25 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from uav_corridor.vision.types import (
-    Axis,
+from uav_corridor.vision.params import (
     ClassifyParams,
-    CorridorResult,
     CrossSectionParams,
     EstimatorParams,
+    PrincipalLineParams,
+    RansacParams,
+    SegmentParams,
+)
+from uav_corridor.vision.types import (
+    Axis,
+    CorridorResult,
     FailureReason,
     InvalidImageError,
     InvalidSegmentsError,
     OffsetPrior,
     PrincipalLine,
-    PrincipalLineParams,
     Quadrant,
-    RansacParams,
     RotationResult,
     SegmentClass,
-    SegmentParams,
     SegmentSet,
     VisionError,
 )

@@ -13,7 +13,8 @@ from functools import cache
 
 import numpy as np
 
-from uav_corridor.vision.types import ClassifyParams, SegmentClass
+from uav_corridor.vision.params import ClassifyParams
+from uav_corridor.vision.types import SegmentClass
 
 
 def orientations(lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

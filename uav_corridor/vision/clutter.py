@@ -27,6 +27,8 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
+from uav_corridor.vision.decor import grain
+
 Colour = tuple[float, float, float]
 
 
@@ -224,11 +226,6 @@ def _face_shades(rng: np.random.Generator, wall: list, floor: Colour, ceiling: C
 
 # --- painting --------------------------------------------------------------------------------
 
-def _grain(rng: np.random.Generator, shape: tuple[int, int], amplitude: float) -> np.ndarray:
-    small = rng.normal(0.0, amplitude, (max(2, shape[0] // 8), max(2, shape[1] // 8)))
-    return cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
-
-
 def _rect(tex: np.ndarray, x0: int, y0: int, x1: int, y1: int, colour: Colour) -> None:
     cv2.rectangle(tex, (int(x0), int(y0)), (int(x1), int(y1)), colour, -1)
 
@@ -247,7 +244,7 @@ def _wall(scene, clutter: Clutter, side: int, rng: np.random.Generator) -> np.nd
     st = clutter.left if side > 0 else clutter.right
     tex = np.empty((rows, cols, 3), np.float32)
     tex[:] = st.colour
-    tex += _grain(rng, (rows, cols), 3.0)[:, :, None]
+    tex += grain(rng, (rows, cols), 3.0)[:, :, None]
     floor = rows - 1
 
     def row(z_above_floor_m: float) -> int:
@@ -308,7 +305,7 @@ def _floor(scene, clutter: Clutter, rng: np.random.Generator) -> np.ndarray:
     if clutter.floor_style == "plain":
         tex = np.empty((rows, cols, 3), np.float32)
         tex[:] = base
-        tex += _grain(rng, (rows, cols), 4.0)[:, :, None]
+        tex += grain(rng, (rows, cols), 4.0)[:, :, None]
     else:
         n_r, n_c = rows // step + 2, cols // step + 2
         spread = 8.0 if clutter.floor_style == "tiles" else 0.0
@@ -356,7 +353,7 @@ def _ceiling(scene, clutter: Clutter, rng: np.random.Generator) -> np.ndarray:
     rows, cols = round(scene.width_m * ppm), round(scene.length_m * ppm)
     tex = np.empty((rows, cols, 3), np.float32)
     tex[:] = clutter.ceiling_colour
-    tex += _grain(rng, (rows, cols), 2.0)[:, :, None]
+    tex += grain(rng, (rows, cols), 2.0)[:, :, None]
     joint = tuple(c * 0.88 for c in clutter.ceiling_colour)
     if clutter.ceiling_panels_m:
         step = round(clutter.ceiling_panels_m * ppm)
@@ -386,7 +383,7 @@ def _end(scene, clutter: Clutter, rng: np.random.Generator) -> np.ndarray:
     rows, cols = round(scene.height_m * ppm), round(scene.width_m * ppm)
     tex = np.empty((rows, cols, 3), np.float32)
     tex[:] = _colour(rng, 110.0, 220.0)
-    tex += _grain(rng, (rows, cols), 3.0)[:, :, None]
+    tex += grain(rng, (rows, cols), 3.0)[:, :, None]
     door_w = round(1.2 * ppm)
     left = (cols - door_w) // 2
     _rect(tex, left, rows - round(min(2.1, scene.height_m - 0.1) * ppm), left + door_w,

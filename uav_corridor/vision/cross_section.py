@@ -38,7 +38,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uav_corridor.vision.types import CrossSectionParams, FailureReason, OffsetPrior
+from uav_corridor.vision.params import CrossSectionParams
+from uav_corridor.vision.types import FailureReason, OffsetPrior
 
 if TYPE_CHECKING:
     from uav_corridor.vision.principal import Candidates

@@ -22,11 +22,11 @@ from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.config import check_ranges
 from uav_corridor.vision import principal
 from uav_corridor.vision.classify import classify_orientations
+from uav_corridor.vision.params import EstimatorParams
 from uav_corridor.vision.segments import MIN_IMAGE_SIDE_PX, SegmentDetector, to_gray
 from uav_corridor.vision.types import (
     Axis,
     CorridorResult,
-    EstimatorParams,
     FailureReason,
     InvalidImageError,
     InvalidSegmentsError,

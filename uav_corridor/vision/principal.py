@@ -33,13 +33,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from uav_corridor.vision import cross_section
-from uav_corridor.vision.types import (
-    CrossSectionParams,
-    FailureReason,
-    OffsetPrior,
-    PrincipalLineParams,
-    Quadrant,
-)
+from uav_corridor.vision.params import CrossSectionParams, PrincipalLineParams
+from uav_corridor.vision.types import FailureReason, OffsetPrior, Quadrant
 
 _NQ = 4
 #: (sign of u', sign of v') of each Quadrant in the de-rotated image

@@ -14,7 +14,8 @@ import numpy as np
 
 from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.estimator import CorridorEstimator
-from uav_corridor.vision.types import EstimatorParams, FailureReason
+from uav_corridor.vision.params import EstimatorParams
+from uav_corridor.vision.types import FailureReason
 from uav_corridor.vision.validation import (
     WRONG_OFFSET,
     CaseResult,

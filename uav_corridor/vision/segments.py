@@ -10,7 +10,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from uav_corridor.vision.types import InvalidImageError, SegmentParams
+from uav_corridor.vision.params import SegmentParams
+from uav_corridor.vision.types import InvalidImageError
 
 #: Smallest image side the pipeline accepts (smaller: ok=False, "image too small").
 MIN_IMAGE_SIDE_PX = 32

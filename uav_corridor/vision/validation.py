@@ -27,6 +27,7 @@ import numpy as np
 from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.vision.clutter import random_clutter
 from uav_corridor.vision.estimator import CorridorEstimator
+from uav_corridor.vision.params import EstimatorParams
 from uav_corridor.vision.synthetic import (
     NOISE_LEVELS,
     CorridorScene,
@@ -35,7 +36,7 @@ from uav_corridor.vision.synthetic import (
     render_corridor,
     rotation_from_attitude,
 )
-from uav_corridor.vision.types import EstimatorParams, FailureReason
+from uav_corridor.vision.types import FailureReason
 
 SUCCESS_ROTATION_DEG = 3.0
 SUCCESS_OFFSET = 0.15

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from uav_corridor.vision.types import Axis, FailureReason, RansacParams, SegmentClass
+from uav_corridor.vision.params import RansacParams
+from uav_corridor.vision.types import Axis, FailureReason, SegmentClass
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,9 +22,9 @@ import numpy as np
 from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 from uav_corridor.vision.estimator import CorridorEstimator
+from uav_corridor.vision.params import EstimatorParams, SegmentParams
 from uav_corridor.vision.segments import to_gray
 from uav_corridor.vision.synthetic import NOISE_LEVELS, SyntheticFrame, render_corridor
-from uav_corridor.vision.types import EstimatorParams, SegmentParams
 from uav_corridor.vision.validation import Case
 
 STAGES = ("detect", "classify", "vanishing_points", "principal_lines", "pose")
