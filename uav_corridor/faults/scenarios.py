@@ -32,6 +32,11 @@ docs/reliability.md "Faults in flight").
 - `camera_frozen` (DSM2, finding R8): the camera's picture stops changing for 4 s while its
   frames keep their timing (the relay's `repeat`): the vision reports "frozen", publishes
   no offsets while frozen, and the flight carries on on mocap.
+- `vision_lost` (DSM2, issue 15): the vision-only flight (mocap in the room only); in the
+  corridor the camera goes black for good: no position source is left. The observer
+  predicts for its max_gap_s, then the controller's failsafe brakes the last velocity
+  estimate as if it decayed to zero (failsafe.velocity_decay_s) at hover thrust for
+  hold_s, then descends level and disarms on the floor after disarm_after_s.
 
 Frames with flipped bytes are characterised by unit tests instead
 (test/faults/test_radio_corruption.py): MAVLink's CRC rejects every one; a DSM2 frame has
@@ -65,6 +70,9 @@ class Scenario:
     seed: int = 0
     #: extra node parameters (node, dotted name, value), e.g. the sim's refusals
     parameters: tuple[tuple[str, str, object], ...] = ()
+    #: the vision-only flight of issue 15 (`mission.demo.vision_only_parameters`): mocap in
+    #: the room only, the corridor flown on the camera
+    vision_only: bool = False
 
     def __post_init__(self) -> None:
         if self.end not in ENDS:
@@ -178,6 +186,26 @@ CAMERA_FROZEN = Scenario(
     corridor_length_m=6.0,
 )
 
+VISION_LOST = Scenario(
+    "vision_lost",
+    "vision-only flight (mocap in the room only); in the corridor, beyond the capture "
+    "volume, the camera's frames black for good",
+    "the vision stops (no corridor pose, no visual odometry); the observer predicts for "
+    "its max_gap_s, then no odometry: the controller's failsafe within "
+    "failsafe.odometry_timeout_s, braking the last velocity estimate as if it decayed to "
+    "zero (failsafe.velocity_decay_s) at hover thrust for failsafe.hold_s, the vehicle "
+    "nearly stopped; then a level open-loop descent at failsafe.descent_thrust_ratio, "
+    "landing in place; disarmed failsafe.disarm_after_s after the failsafe began, on the "
+    "floor; no wall or ceiling contact; the mission fails",
+    # 13 s into the corridor phase (flown from the room at 0.4 m/s): the vehicle 0.9 m into
+    # the corridor, about 1.4 s on the vision alone (the capture volume ends 0.5 m inside)
+    (Step("camera", "black", phase="corridor", after_s=13.0),),
+    end="landed",
+    settle_s=1.0,
+    corridor_length_m=8.0,
+    vision_only=True,
+)
+
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (RIDE_THROUGH, MOCAP_LOST, RADIO_LOST,
                                                       RESTARTS, ARMING_REFUSED,
-                                                      CAMERA_FROZEN)}
+                                                      CAMERA_FROZEN, VISION_LOST)}

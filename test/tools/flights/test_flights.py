@@ -149,3 +149,22 @@ def test_a_receiver_failsafe_on_the_ground_aborts_the_takeoff_and_it_is_flown_ag
     assert ev.figure("position_controller", "takeoff aborts count") == 1, log
     assert ev.final_mission_phase == "done", log
     assert not collisions(ev) and ev.metrics.contacts == 0, log
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_vision_lost_without_mocap_brakes_descends_and_lands_in_place(tmp_path: Path) -> None:
+    """Issue 15: the vision-only flight's camera black for good beyond the capture volume:
+    no position source left; the failsafe brakes, descends level, disarms on the floor."""
+    record, ev, log = fly("vision_lost", tmp_path)
+    (t0, _t1), = record.windows("camera", "black")
+    assert not np.any(ev.log.mocap_position.t_s > t0), log  # no mocap in the corridor
+    phases = [(t, p) for t, p in ev.controller_phases if t > t0]
+    assert [p for _t, p in phases] == ["failsafe", "disarmed"], (phases, log)
+    start = phases[0][0]
+    hold_end = start + record.thresholds["hold_s"]
+    speed = np.linalg.norm(ev.log.truth_velocity.at(np.array([hold_end]))[0][:2])
+    assert speed < 0.1, log  # braked to a stop within failsafe.hold_s
+    end = ev.log.truth_position.values[-1]
+    assert end[2] - floor_z(ev) < 0.05 and not collisions(ev), log
+    assert ev.final_mission_phase.startswith("failed"), log

@@ -132,7 +132,7 @@ def fault_graph(base: GraphSpec, scenario: Scenario, options: FlightOptions, out
     restart policies."""
     demo = DemoOptions(options.vehicle, "", options.radio or scenario.radio, options.speed_m_s,
                        True, options.wall_limit_s, scenario.corridor_length_m,
-                       scenario.hover_s)
+                       scenario.hover_s, vision_only=scenario.vision_only)
     spec = demo_graph(base, demo, out_dir)
     p = links.ports
     extra: dict[str, dict[str, Any]] = {}
@@ -184,9 +184,14 @@ def failsafe_thresholds(spec: GraphSpec) -> dict[str, float]:
             "hold_s": controller.hold_s, "descent_thrust_ratio": controller.descent_thrust_ratio,
             "disarm_after_s": controller.disarm_after_s,
             "vision_timeout_s": controller.vision_timeout_s,
+            "velocity_decay_s": controller.velocity_decay_s,
             "observer_max_gap_s": float(observer_params.get("max_gap_s", observer.max_gap_s)),
             "observer_predict_after_s": float(observer_params.get("predict_after_s",
                                                                   observer.predict_after_s)),
+            "observer_vision_lead_s": float(observer_params.get("vision_lead_s",
+                                                                observer.vision_lead_s)),
+            "observer_vision_stamp_delay_s": float(observer_params.get("vision", {}).get(
+                "stamp_delay_s", observer.vision.stamp_delay_s)),
             "radio_command_timeout_s": radio.command_timeout_s,
             "fc_failsafe_timeout_s": fc.failsafe_timeout_s,
             "fc_failsafe_descent_hover_ratio": fc.failsafe_descent_hover_ratio,

@@ -52,6 +52,7 @@ from uav_corridor.tools.flights.safety_checks import (
     never_disarmed_in_the_air,
     not_flying_stop,
     radio_restart,
+    vision_lost_failsafe,
 )
 
 # --- failsafes that end on the floor -----------------------------------------------------------
@@ -254,10 +255,24 @@ def _camera_frozen(rec: FaultFlightRecord, ev: FlightEvidence) -> list[Check]:
     return checks
 
 
+def _vision_lost(rec: FaultFlightRecord, ev: FlightEvidence) -> list[Check]:
+    checks = [no_collision(ev), never_disarmed_in_the_air(ev)]
+    windows = sorted(rec.windows("camera", "black"))
+    if not windows:
+        return [*checks, Check("camera lost", False, "no black fault applied", "one")]
+    t0 = windows[0][0]
+    checks += vision_lost_failsafe(rec, ev, t0)
+    starts = [t for t, p in ev.controller_phases if p == "failsafe" and t >= t0]
+    checks.append(disarmed_on_floor(rec, ev, starts[0] if starts else t0,
+                                    rec.thresholds.get("disarm_after_s", 8.0), "controller"))
+    checks.append(mission_ends(ev, "failed"))
+    return checks
+
+
 EVALUATIONS: dict[str, Callable[[FaultFlightRecord, FlightEvidence], list[Check]]] = {
     "ride_through": _ride_through, "mocap_lost": _mocap_lost, "radio_lost": _radio_lost,
     "restarts": _restarts, "arming_refused": _arming_refused,
-    "camera_frozen": _camera_frozen}
+    "camera_frozen": _camera_frozen, "vision_lost": _vision_lost}
 
 
 def evaluate(rec: FaultFlightRecord, ev: FlightEvidence) -> list[Check]:

@@ -39,6 +39,13 @@ NOT_FLYING_MARGIN_S = 1.0
 RESUME_POINT_M = 0.15
 #: idle thrust and below: on the ground; a climb command is above this
 CLIMB_THRUST = 0.15
+#: issue 15, vision lost with no mocap: the failsafe begins at most this long after its
+#: bound (node scheduling, a camera frame's period)
+VISION_LOST_MARGIN_S = 0.15
+#: ... the vehicle is stopped at the end of the braking hold below this true speed
+VISION_LOST_STOPPED_M_S = 0.1
+#: ... and lands within this horizontal distance of where the failsafe began
+VISION_LOST_DRIFT_M = 0.5
 
 
 def _height(ev: FlightEvidence, t_s: float) -> float:
@@ -272,3 +279,60 @@ def camera_frozen(rec: FaultFlightRecord, ev: FlightEvidence, t0_s: float, t1_s:
         f"'frozen' after max({frames_n} frames, {min_s:g} s) (+2 frames + latency = "
         f"{bound:.2f} s), no offsets while frozen, back within {VISION_RESUME_S:g} s, "
         "controller stays in 'corridor'")
+
+
+def vision_lost_failsafe(rec: FaultFlightRecord, ev: FlightEvidence, t0_s: float
+                         ) -> list[Check]:
+    """Issue 15: the camera lost for good at t0 in the corridor, no mocap there. No vision
+    output after t0 (frames in flight aside); the controller's failsafe within the
+    odometry timeout of the observer's last prediction: at most vision_lead_s past the
+    newest frame, less its stamp delay (max_gap_s when the lead is 0), the newest frame a
+    frame's latency old; in its hold the vehicle brakes (the
+    true horizontal speed at its end below VISION_LOST_STOPPED_M_S, or a tenth of the speed
+    at its start); then level commands (the descent); it lands within VISION_LOST_DRIFT_M
+    of where the failsafe began."""
+    th = rec.thresholds
+    lead = th.get("observer_vision_lead_s", 0.0)
+    predicted = min(th.get("observer_max_gap_s", 0.5), lead - th.get(
+        "observer_vision_stamp_delay_s", 0.0) if lead > 0 else math.inf)
+    bound = FRAME_LATENCY_S + predicted + th.get("odometry_timeout_s", 0.1)
+    hold = th.get("hold_s", 1.0)
+    late = count_between(ev.vision_stamps(), t0_s + FRAME_LATENCY_S, ev.end_s)
+    mocap = ev.log.mocap_position.t_s
+    poses = count_between(mocap, t0_s, ev.end_s)
+    checks = [Check("no mocap and no vision after the camera was lost", late == 0 and
+                    poses == 0, f"{late} corridor offsets later than {FRAME_LATENCY_S:g} s "
+                    f"after {t0_s:.2f} s; {poses} mocap poses after it (the last at "
+                    f"{float(mocap[-1]) if len(mocap) else math.nan:.2f} s)", "0; 0")]
+    starts = [t for t, p in ev.controller_phases if p == "failsafe" and t >= t0_s]
+    if not starts:
+        return [*checks, Check("failsafe after the vision was lost", False, "no failsafe",
+                               f"within {bound:g} s")]
+    start = starts[0]
+    delay = start - t0_s
+    checks.append(Check(f"failsafe {delay:.2f} s after the vision was lost", delay <= bound +
+                        VISION_LOST_MARGIN_S, f"{delay:.2f} s",
+                        f"<= a frame's latency + the observer's predictions "
+                        f"({predicted:g} s) + odometry_timeout_s = {bound:g} s "
+                        f"(+{VISION_LOST_MARGIN_S:g} s)"))
+    v = ev.log.truth_velocity
+    v0, v1 = (float(np.linalg.norm(x[:2])) for x in v.at(np.array([start, start + hold])))
+    decay = th.get("velocity_decay_s", 0.0)
+    checks.append(Check("failsafe brakes to a stop in its hold", decay > 0 and
+                        v1 <= max(VISION_LOST_STOPPED_M_S, 0.1 * v0),
+                        f"true horizontal speed {v0:.2f} -> {v1:.2f} m/s over hold_s {hold:g} "
+                        f"s (velocity_decay_s {decay:g} s)",
+                        f"velocity_decay_s > 0; <= max({VISION_LOST_STOPPED_M_S:g} m/s, a "
+                        "tenth of the speed at the start)"))
+    descent = ev.log.commands.between(start + hold + 0.05, start + th.get(
+        "disarm_after_s", 8.0) - 0.05).values
+    tilt = float(np.abs(descent[:, :3]).max()) if len(descent) else math.nan
+    p = ev.log.truth_position
+    p0, p_end = p.at(np.array([start]))[0], p.values[-1]
+    drift = float(np.linalg.norm(p_end[:2] - p0[:2]))
+    checks.append(Check("level descent, landed in place", tilt <= 1e-6 and
+                        drift <= VISION_LOST_DRIFT_M,
+                        f"max |roll|, |pitch|, |yaw rate| {tilt:.2g}; landed {drift:.2f} m "
+                        "(horizontal) from where the failsafe began",
+                        f"0; <= {VISION_LOST_DRIFT_M:g} m"))
+    return checks
