@@ -123,6 +123,8 @@ def _velocity_deviation(log: FlightLog, t0: float) -> float:
 
     def worst(a: float, b: float) -> float:
         w = sp.between(a, b)
+        if len(w) < 3:  # (an empty window: the mask below would be one too long)
+            return math.nan
         keep = np.r_[True, np.diff(w.t_s) > 1e-6]  # one setpoint per stamp
         w = Series(w.t_s[keep], w.values[keep])
         if len(w) < 3:
