@@ -5,7 +5,8 @@ wall at x = 4.1-5.0 m), the camera high and to the right (y_r = -0.3, z_r = 0.8:
 are below it, in the floor quadrants) moving from x = 0.5 m to 6.25 m in 0.25 m steps at
 15 Hz, past the door. Stage 1 (the library's estimate_rotation, as vanishing_point_node
 would) is published frame by frame to the node under test. Frames alone: one is 0.12 off in
-z_r, four are not confident enough; the gated node publishes all but one, within 0.05.
+z_r, four are not confident enough; the gated node publishes all 24 within 0.05 (measured: all
+within 0.013 of the truth, docs/vision.md).
 """
 
 from __future__ import annotations
