@@ -138,7 +138,9 @@ def vision_only_parameters(corridor: CorridorGeometry) -> dict[str, dict[str, An
     """The vision-only scenario (issue 15): the sim's Vicon covers the room only, the
     observer fuses the camera's corridor pose, the visual odometry runs."""
     return {
-        "sim_node": {"room.capture_volume": True},
+        # every frame rendered before the physics goes on: a loaded machine's renderer
+        # otherwise falls behind the lockstep physics, and the camera misses seconds
+        "sim_node": {"room.capture_volume": True, "camera.lockstep": True},
         "velocity_observer": {"vision.enabled": True, "vision.input": "odometry",
                               "vision.stamp_delay_s": 0.09, "vision.stamp_jitter_s": 0.06,
                               "command.attitude_lag_s": 0.15, "command.min_spacing_s": 0.01,
