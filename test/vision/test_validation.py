@@ -13,17 +13,13 @@ from scipy.spatial.transform import Rotation
 from uav_corridor.common.camera_model import CameraModel
 from uav_corridor.util.paths import DataNotFoundError, require_shared_data
 from uav_corridor.vision.report import FULL_ENVELOPE
-from uav_corridor.vision.validation import (
-    Case,
+from uav_corridor.vision.validation import Case, random_cases, run_cases, summarise, sweep_cases
+from uav_corridor.vision.yud import (
     ValidationError,
     direction_errors_deg,
     load_yud,
-    random_cases,
-    run_cases,
     score_yud,
-    summarise,
     summarise_yud,
-    sweep_cases,
 )
 
 

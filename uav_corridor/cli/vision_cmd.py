@@ -287,7 +287,7 @@ def run_validate(args: argparse.Namespace) -> int:
 
     params = _params(args)
     if args.yud is not None:
-        from uav_corridor.vision.validation import ValidationError, score_yud, summarise_yud
+        from uav_corridor.vision.yud import ValidationError, score_yud, summarise_yud
 
         try:
             scores = score_yud(args.yud, params)

@@ -20,8 +20,6 @@ from uav_corridor.vision.validation import (
     WRONG_OFFSET,
     CaseResult,
     Summary,
-    YudImageScore,
-    YudSummary,
     cluttered_cases,
     random_cases,
     run_case,
@@ -29,6 +27,7 @@ from uav_corridor.vision.validation import (
     sweep_cases,
     sweep_value,
 )
+from uav_corridor.vision.yud import YudImageScore, YudSummary
 
 #: the attitude envelope of the issue (+-30 deg yaw, +-20 deg pitch and roll), wider offsets
 FULL_ENVELOPE = {"y_max": 0.8, "z_max": 0.7, "yaw_max_rad": math.radians(30),

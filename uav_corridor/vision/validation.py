@@ -1,19 +1,13 @@
-"""Numerical validation (seed 2.2) on synthetic corridors, and scoring on York Urban.
+"""Numerical validation (seed 2.2) on synthetic corridors (York Urban: vision.yud).
 
 Synthetic: cases (offset, attitude, noise, seed) rendered by `synthetic.render_corridor`,
 estimated, compared with the exact truth. A case *succeeds* when the estimator says ok and
 the answer is right: rotation error < `SUCCESS_ROTATION_DEG` and both offset errors <
 `SUCCESS_OFFSET`. Medians of the errors are over the cases the estimator reported ok.
-
-York Urban (`../shared/data/yud-train`): the three estimated vanishing directions (the
-columns of R_c_from_k) against the three ground-truth ones, sign-invariant, with the best of
-the six assignments; a frame not found scores 90 deg on each direction.
 """
 
 from __future__ import annotations
 
-import itertools
-import json
 import math
 import time
 import zlib
@@ -47,10 +41,6 @@ WRONG_OFFSET = 0.2
 #: the cluttered corridors of issue 14: half-width and half-height ranges (m)
 CLUTTER_HALF_WIDTH_M = (0.9, 1.6)
 CLUTTER_HALF_HEIGHT_M = (1.1, 1.5)
-
-
-class ValidationError(Exception):
-    """Validation input that cannot be used (missing or malformed truth file)."""
 
 
 @dataclass(frozen=True)
@@ -309,84 +299,3 @@ def sweep_value(name: str, case: Case) -> float | str:
     return {"y_r": case.y_r, "z_r": case.z_r, "yaw_deg": math.degrees(case.yaw_rad),
             "pitch_deg": math.degrees(case.pitch_rad), "roll_deg": math.degrees(case.roll_rad),
             "noise": case.noise}.get(name, math.nan)
-
-
-# --- York Urban ------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class YudImageScore:
-    image: str
-    errors_deg: tuple[float, float, float]   # per ground-truth direction
-    ok: bool
-    reason: FailureReason | None
-    ms: float
-
-
-@dataclass(frozen=True)
-class YudSummary:
-    images: int
-    directions: int
-    mean_deg: float
-    median_deg: float
-    under_3: float
-    under_5: float
-    under_10: float
-    median_ms: float
-
-
-def direction_errors_deg(estimated: np.ndarray, truth: np.ndarray) -> tuple[float, ...]:
-    """Per truth direction (rows of `truth`), the angle to its estimated direction (columns
-    of `estimated`), sign-invariant, under the best one-to-one assignment."""
-    cos = np.abs(np.asarray(truth, float) @ np.asarray(estimated, float))
-    angles = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
-    best = min(itertools.permutations(range(3)),
-               key=lambda p: sum(angles[i, p[i]] for i in range(3)))
-    return tuple(float(angles[i, best[i]]) for i in range(3))
-
-
-def load_yud(directory: Path) -> list[dict]:
-    truth_path = Path(directory) / "truth.json"
-    try:
-        entries = json.loads(truth_path.read_text())
-    except OSError as exc:
-        raise ValidationError(f"cannot read {truth_path}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ValidationError(f"{truth_path} is not valid JSON: {exc}") from None
-    if not isinstance(entries, list) or not entries:
-        raise ValidationError(f"{truth_path} must hold a non-empty list of images")
-    return entries
-
-
-def score_yud(directory: Path, params: EstimatorParams | None = None) -> list[YudImageScore]:
-    """Score the rotation on every image listed in `directory/truth.json`."""
-    directory = Path(directory)
-    scores = []
-    estimators: dict[tuple, CorridorEstimator] = {}
-    for entry in load_yud(directory):
-        try:
-            name, (fx, fy, cx, cy), vps = entry["image"], entry["K"], entry["vps"]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValidationError(f"malformed truth entry: {exc}") from None
-        image = cv2.imread(str(directory / name), cv2.IMREAD_COLOR)
-        if image is None:
-            raise ValidationError(f"cannot read image {directory / name}")
-        key = (fx, fy, cx, cy, image.shape[1], image.shape[0])
-        if key not in estimators:
-            estimators[key] = CorridorEstimator(
-                CameraModel(fx, fy, cx, cy, image.shape[1], image.shape[0]), params)
-        t0 = time.perf_counter()
-        result = estimators[key].estimate_rotation(image)
-        ms = 1e3 * (time.perf_counter() - t0)
-        errors = (90.0, 90.0, 90.0) if result.rotation is None else \
-            direction_errors_deg(result.rotation, np.asarray(vps, float))
-        scores.append(YudImageScore(name, errors, result.ok, result.reason, ms))
-    return scores
-
-
-def summarise_yud(scores: Sequence[YudImageScore]) -> YudSummary:
-    errors = np.array([e for s in scores for e in s.errors_deg])
-    return YudSummary(
-        images=len(scores), directions=len(errors), mean_deg=float(errors.mean()),
-        median_deg=float(np.median(errors)), under_3=float(np.mean(errors < 3)),
-        under_5=float(np.mean(errors < 5)), under_10=float(np.mean(errors < 10)),
-        median_ms=float(np.median([s.ms for s in scores])))

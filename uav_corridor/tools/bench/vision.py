@@ -146,7 +146,7 @@ def yud_frames(size: tuple[int, int]) -> tuple[CameraModel, list] | None:
         directory = require_shared_data("yud-train")
     except DataNotFoundError:
         return None
-    from uav_corridor.vision.validation import load_yud
+    from uav_corridor.vision.yud import load_yud
 
     entries = load_yud(directory)
     fx, fy, cx, cy = entries[0]["K"]
