@@ -27,7 +27,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from uav_corridor.common.camera_model import CameraModel
-from uav_corridor.vision.clutter import Clutter, clutter_textures
+from uav_corridor.vision.clutter import Clutter
+from uav_corridor.vision.clutter_paint import clutter_textures
 from uav_corridor.vision.decor import standard_textures
 
 #: R_c_from_k of a camera looking along the corridor, level: optical x = -y_k, y = -z_k,
