@@ -122,7 +122,7 @@ position_controller:
       vision_timeout_s: 0.2
       # in the level hold, brake the last velocity estimate as if it decayed to zero with this time constant (commanded acceleration -v0/tau exp(-t/tau)): no position left (vision lost in the corridor), the vehicle stops instead of coasting; 0 = level [s] (range 0.0 .. 10.0)
       velocity_decay_s: 0.0
-      # a controller (re)started while its first fresh odometry shows the vehicle in the air (above mission.touchdown_height_m, or faster than touchdown_speed_m_s) hovers where it is; false: it starts disarmed and commands a disarm
+      # a controller (re)started while its first fresh odometry shows the vehicle in the air (above mission.touchdown_height_m, or above half of it and faster than touchdown_speed_m_s) hovers where it is; false: it starts disarmed and commands a disarm
       resume_in_flight: true
     not_flying:
       # watch for a vehicle that does not fly as commanded (a receiver failsafe, a disarm the ground station did not ask for)

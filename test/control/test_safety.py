@@ -61,6 +61,7 @@ def test_nothing_is_commanded_before_fresh_odometry() -> None:
     (0.0, 0.0, Phase.DISARMED),      # on the floor: an ordinary start
     (1.2, -0.2, Phase.HOVER),        # a restart in flight (sinking in radio_bridge's failsafe)
     (0.05, -0.5, Phase.HOVER),       # low but still moving: in the air
+    (0.02, 0.3, Phase.DISARMED),     # resting on the floor, the estimate still settling
 ])
 def test_the_first_fresh_odometry_decides_between_disarmed_and_hover(
         z: float, vz: float, phase: Phase) -> None:

@@ -80,7 +80,8 @@ class FailsafeConfig:
         "level", min=0.0, max=10.0, unit="s")
     resume_in_flight: bool = param(
         True, "a controller (re)started while its first fresh odometry shows the vehicle in "
-        "the air (above mission.touchdown_height_m, or faster than touchdown_speed_m_s) "
+        "the air (above mission.touchdown_height_m, or above half of it and faster than "
+        "touchdown_speed_m_s) "
         "hovers where it is; false: it starts disarmed and commands a disarm")
 
 

@@ -144,8 +144,12 @@ class PositionController(ControllerRequests):
     def _in_the_air(self) -> bool:
         assert self.state is not None
         m = self.config.mission
-        return self.state.position_m[2] - m.ground_z_m >= m.touchdown_height_m or \
-            abs(self.state.velocity_m_s[2]) >= m.touchdown_speed_m_s
+        height_m = self.state.position_m[2] - m.ground_z_m
+        # moving counts only clear of the floor: a vehicle resting on it (a few mm up) shows
+        # the estimate's start-up transient as speed, and a disarm that low is harmless
+        return height_m >= m.touchdown_height_m or (
+            height_m >= 0.5 * m.touchdown_height_m
+            and abs(self.state.velocity_m_s[2]) >= m.touchdown_speed_m_s)
 
     def _resolve_start(self, now_s: float) -> bool:
         """`starting` until fresh odometry: then disarmed, or hovering where the vehicle is

@@ -329,7 +329,9 @@ def corruption_counted(rec: FaultFlightRecord, ev: FlightEvidence, kind: str, t0
             if link == "mavlink" else
             tuple(f"dsm2 {k}" for k in ("truncated", "oversized", "unknown_system",
                                          "malformed")))
-    counted = sum(ev.figure_change("sim_node", k, t0_s, t1_s) for k in keys)
+    # the receiver reports at 1 Hz and takes the last frames of the burst a tick later: the
+    # first report half a second past the burst has them all (nothing else damages frames)
+    counted = sum(ev.figure_change("sim_node", k, t0_s, t1_s + 0.5) for k in keys)
     failsafes = ev.figure_change("sim_node", "failsafes", t0_s - 0.5, t1_s + 0.5)
     armed = sim_samples(ev, t0_s, t1_s + 1.0, "armed")
     truth = ev.truth_between(t0_s, t1_s + 1.0)
