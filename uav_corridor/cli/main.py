@@ -42,6 +42,8 @@ COMMANDS: tuple[Command, ...] = (
             "record, play and inspect MCAP bags (like ros2 bag)"),
     Command("replay-mocap", "uav_corridor.cli.replay_mocap_cmd",
             "play recorded Vicon poses (EuRoC CSV) as a live Vicon UDP stream"),
+    Command("replay-estimate", "uav_corridor.cli.replay_estimate_cmd",
+            "replay a flight's bag through the vision nodes and the observer, compare"),
     Command("suite-under-load", "uav_corridor.cli.suite_under_load_cmd",
             "run the test suite on fresh clones while CPU-bound burners compete"),
 )
