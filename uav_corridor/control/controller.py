@@ -10,10 +10,9 @@ non-finite command: level attitude at the learnt hover thrust for `hold_s`, then
 open-loop descent at `descent_thrust_ratio` x hover thrust, then disarm after
 `disarm_after_s`. When odometry comes back (and `recover` is set) during the level hold,
 the interrupted phase and reference carry on (a dropout); later, hover where it is.
-Arming (finding R4): with a link that reports the vehicle's arming, the takeoff waits at idle
-thrust for the vehicle to report armed. Not flying (finding R5, `control.not_flying`): a
-vehicle that does not respond to the thrust is not commanded any further: `not_flying`, a
-descent from where it is (disarmed at once when it rests on the floor).
+Arming (R4): with a link that reports the vehicle's arming, the takeoff waits at idle thrust
+until it reports armed. Not flying (R5, `control.not_flying`): a vehicle that does not respond
+to the thrust is commanded no further: a descent from where it is, disarmed at rest.
 """
 
 from __future__ import annotations
@@ -142,14 +141,12 @@ class PositionController(ControllerRequests):
         return (GRAVITY_M_S2 + learnt) / self.max_accel_m_s2
 
     def _in_the_air(self) -> bool:
+        """Above the touchdown height, or moving above half of it (resting on the floor,
+        the estimate's start-up transient looks like speed)."""
         assert self.state is not None
-        m = self.config.mission
-        height_m = self.state.position_m[2] - m.ground_z_m
-        # moving counts only clear of the floor: a vehicle resting on it (a few mm up) shows
-        # the estimate's start-up transient as speed, and a disarm that low is harmless
-        return height_m >= m.touchdown_height_m or (
-            height_m >= 0.5 * m.touchdown_height_m
-            and abs(self.state.velocity_m_s[2]) >= m.touchdown_speed_m_s)
+        m, h = self.config.mission, self.state.position_m[2] - self.config.mission.ground_z_m
+        return h >= m.touchdown_height_m or (h >= 0.5 * m.touchdown_height_m and abs(
+            self.state.velocity_m_s[2]) >= m.touchdown_speed_m_s)
 
     def _resolve_start(self, now_s: float) -> bool:
         """`starting` until fresh odometry: then disarmed, or hovering where the vehicle is
