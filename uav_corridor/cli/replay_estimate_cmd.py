@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="where the replay's bag and logs go (default: a new temporary "
                              "directory)")
-    parser.add_argument("--rate", type=float, default=0.5,
-                        help="playback speed factor (default 0.5: the vision must process "
+    parser.add_argument("--rate", type=float, default=0.25,
+                        help="playback speed factor (default 0.25: the vision must process "
                              "every frame, lower it on a loaded machine)")
 
 
@@ -62,9 +62,11 @@ def run(args: argparse.Namespace) -> int:
         run = replay_estimate(args.flight_dir, out, args.rate)
     except ReplayError as exc:
         raise UsageError(str(exc)) from None
+    played = run.inputs
     print(f"replayed {bag} in {run.wall_s:.0f} s at rate {args.rate:g} into {run.bag}; the "
-          f"vision processed {run.images_processed} of the {run.images_played} frames the "
-          "flight's did")
+          f"vision processed {run.frames_processed} of the {played.frames} frames played; the "
+          f"bag lacks {played.missing} frames the flight's vision processed, and "
+          f"{played.shared_stamps} stamps carry several images")
     whole = compare(bag, run.bag)
     window = vision_window(args.flight_dir)
     results = [whole]

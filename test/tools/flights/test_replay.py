@@ -134,12 +134,42 @@ def test_only_the_frames_the_flights_vision_processed_are_played(tmp_path: Path)
             if i % 2 == 0:  # the vision skipped every other frame
                 writer.write_message("/vision/segments", _segments(t_ns), t_ns + 30_000_000)
     inputs = tmp_path / "inputs.mcap"
-    assert processed_inputs(flight, inputs) == 3
+    played = processed_inputs(flight, inputs)
+    assert (played.images, played.frames, played.shared_stamps, played.missing) == (3, 3, 0, 0)
     played = [(m.topic, m.message.header.stamp) for m in BagReader(inputs).read()]
     images = [s.nanosec for topic, s in played if topic == "/camera/image_raw"]
     assert images == [(T0_NS + i * 66_000_000) % 1_000_000_000 for i in (0, 2, 4)]
     assert sum(topic == "/mocap/uav/pose" for topic, _ in played) == 6
     assert not any(topic == "/vision/segments" for topic, _ in played)
+
+
+def test_a_burst_of_images_is_spread_and_the_bag_stays_in_order(tmp_path: Path) -> None:
+    flight = tmp_path / "flight"
+    with BagWriter(flight) as writer:  # three images logged at one instant, then poses
+        for i in range(3):
+            t_ns = T0_NS + i * 5_000_000
+            writer.write_message("/camera/image_raw", image_message(i, t_ns), T0_NS)
+            writer.write_message("/vision/segments", _segments(t_ns), T0_NS)
+        for i in range(10):
+            writer.write_message("/mocap/uav/pose", pose_message(i, T0_NS), T0_NS + i * 10**7)
+    inputs = tmp_path / "inputs.mcap"
+    assert processed_inputs(flight, inputs, spacing_s=0.03).images == 3
+    played = [(raw.topic, raw.log_time_ns) for raw in BagReader(inputs).messages()]
+    assert [t for topic, t in played if topic == "/camera/image_raw"] == [
+        T0_NS, T0_NS + 30_000_000, T0_NS + 60_000_000]
+    assert [t for _, t in played] == sorted(t for _, t in played)
+    assert sum(topic == "/mocap/uav/pose" for topic, _ in played) == 10
+
+
+def test_frames_lost_to_the_bag_and_shared_stamps_are_counted(tmp_path: Path) -> None:
+    flight = tmp_path / "flight"
+    with BagWriter(flight) as writer:
+        for i, t_ns in enumerate((T0_NS, T0_NS, T0_NS + 66_000_000)):  # two share a stamp
+            writer.write_message("/camera/image_raw", image_message(i, t_ns), T0_NS + i)
+        for t_ns in (T0_NS, T0_NS + 66_000_000, T0_NS + 132_000_000):  # the last: no image
+            writer.write_message("/vision/segments", _segments(t_ns), t_ns + 30_000_000)
+    played = processed_inputs(flight, tmp_path / "inputs.mcap")
+    assert (played.images, played.frames, played.shared_stamps, played.missing) == (3, 2, 1, 1)
 
 
 def test_a_flight_without_vision_output_is_refused(tmp_path: Path) -> None:

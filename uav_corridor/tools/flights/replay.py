@@ -18,7 +18,9 @@ at the flight's stamps).
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import heapq
 import json
 import math
 import os
@@ -53,6 +55,10 @@ READY = {IMAGES: 2, "/camera/camera_info": 3, "/mocap/uav/pose": 1, "/cmd/attitu
 #: bag-time period of the replay's /clock: the sim's (sim_node clock_rate_hz 1000), so the
 #: observer stamps the commands' arrival as finely as in the flight
 CLOCK_PERIOD_S = 0.001
+#: bag time between two images played: the flight's recorder got some in bursts (same log
+#: time: the sim's clock stood while the vision worked) and vanishing_point_node, which keeps
+#: only the newest image, would drop all but the last of a burst
+IMAGE_SPACING_S = 0.03
 #: after the player's last message: the replay is over when no output came for this long
 SETTLE_S = 2.0
 #: wall time the nodes have to start and subscribe
@@ -77,10 +83,22 @@ class Comparison:
 
 
 @dataclass(frozen=True)
+class PlayedInputs:
+    """What the replay can give the vision, against what the flight's vision had."""
+
+    images: int  # image messages played
+    frames: int  # distinct image stamps played
+    shared_stamps: int  # stamps carried by several (different) images: the vision pairs its
+    #                     outputs by stamp, so which image went with which output is open
+    missing: int  # frames the flight's vision processed that its bag lacks (lost on the way
+    #               to the recorder): the replay's visual odometry runs without them
+
+
+@dataclass(frozen=True)
 class ReplayRun:
     bag: Path  # the replay's recording
-    images_played: int
-    images_processed: int  # by the replay's vanishing_point_node (its /vision/segments)
+    inputs: PlayedInputs
+    frames_processed: int  # distinct stamps the replay's vanishing_point_node processed
     wall_s: float
 
 
@@ -160,26 +178,43 @@ def _stamps(bag: Path, topic: str) -> set[int]:
     return {header_stamp_ns(raw.data) for raw in BagReader(bag).messages([topic])}
 
 
-def processed_inputs(flight: Path, out: Path) -> int:
+def processed_inputs(flight: Path, out: Path, spacing_s: float = IMAGE_SPACING_S
+                     ) -> PlayedInputs:
     """Write the flight's inputs (PLAYED) to the bag `out`, of the images only those its
-    vanishing_point_node processed; returns how many images that is."""
+    vanishing_point_node processed, each played at least `spacing_s` of bag time after the
+    previous one."""
     from uav_corridor.bag.reader import BagReader
     from uav_corridor.bag.writer import BagWriter, header_stamp_ns
 
     processed = _stamps(flight, SEGMENTS)
     if not processed:
         raise ReplayError(f"{flight} has no {SEGMENTS}: the flight's vision processed nothing")
-    images = 0
+    spacing_ns = round(spacing_s * 1e9)
+    stamps: collections.Counter[int] = collections.Counter()
+    last_image_ns = -(1 << 62)
+    pending: list[tuple[int, int, Any]] = []  # (log time played, order, message): a heap
     with BagWriter(out) as writer:
-        for raw in BagReader(flight).messages(PLAYED):
+        for order, raw in enumerate(BagReader(flight).messages(PLAYED)):
+            while pending and pending[0][0] <= raw.log_time_ns:  # later ones come after it
+                _write(writer, *heapq.heappop(pending)[::2])
+            log_ns = raw.log_time_ns
             if raw.topic == IMAGES:
-                if header_stamp_ns(raw.data) not in processed:
+                stamp_ns = header_stamp_ns(raw.data)
+                if stamp_ns not in processed:
                     continue
-                images += 1
-            writer.add_topic(raw.topic, raw.channel.type_name,
-                             raw.channel.offered_qos_profiles, raw.channel.type_hash or None)
-            writer.write(raw.topic, raw.data, raw.log_time_ns, raw.publish_time_ns)
-    return images
+                stamps[stamp_ns] += 1
+                log_ns = last_image_ns = max(log_ns, last_image_ns + spacing_ns)
+            heapq.heappush(pending, (log_ns, order, raw))
+        while pending:
+            _write(writer, *heapq.heappop(pending)[::2])
+    return PlayedInputs(sum(stamps.values()), len(stamps),
+                        sum(1 for n in stamps.values() if n > 1), len(processed - set(stamps)))
+
+
+def _write(writer: Any, log_ns: int, raw: Any) -> None:
+    writer.add_topic(raw.topic, raw.channel.type_name, raw.channel.offered_qos_profiles,
+                     raw.channel.type_hash or None)
+    writer.write(raw.topic, raw.data, log_ns, raw.publish_time_ns)
 
 
 def estimation_graph(flight_dir: Path, out_dir: Path) -> GraphSpec:
@@ -255,7 +290,7 @@ def _wait_subscribed(probe: Any, nodes: GraphRunner, ready: dict[str, int],
         time.sleep(0.2)
 
 
-def replay_estimate(flight_dir: Path, out_dir: Path, rate: float = 0.5,
+def replay_estimate(flight_dir: Path, out_dir: Path, rate: float = 0.25,
                     timeout_s: float = 1800.0) -> ReplayRun:
     """Replay the flight of `flight_dir` into `out_dir` (inputs.mcap, replay/, logs/)."""
     from nav_msgs.msg import Odometry
@@ -272,7 +307,7 @@ def replay_estimate(flight_dir: Path, out_dir: Path, rate: float = 0.5,
         raise ReplayError(f"{out_dir / 'replay'} exists: give another output directory")
     out_dir.mkdir(parents=True, exist_ok=True)
     spec = estimation_graph(flight_dir, out_dir)
-    images = processed_inputs(flight, out_dir / "inputs.mcap")
+    inputs = processed_inputs(flight, out_dir / "inputs.mcap")
     started = time.monotonic()
     env: dict[str, str] = {}
     claim = isolate_ros_domain(env)
@@ -312,4 +347,4 @@ def replay_estimate(flight_dir: Path, out_dir: Path, rate: float = 0.5,
     bag = out_dir / "replay"
     if not bag.is_dir():
         raise ReplayError(f"the replay recorded nothing in {out_dir}")
-    return ReplayRun(bag, images, len(_stamps(bag, SEGMENTS)), time.monotonic() - started)
+    return ReplayRun(bag, inputs, len(_stamps(bag, SEGMENTS)), time.monotonic() - started)
