@@ -9,7 +9,10 @@ Once every subscription is matched, a bag_player plays the flight's inputs (PLAY
 /clock from the bag at the sim's own /clock rate. Of the images, only those the flight's
 vanishing_point_node processed (the stamps of its /vision/segments) are played: on a loaded
 machine the flight's vision skipped frames, and a replay that processed others would run
-another visual odometry.
+another visual odometry. They are spread IMAGE_SPACING_S apart in bag time (the flight's
+recorder logged some at one instant). `PlayedInputs` says what the bag cannot give back:
+frames the flight's vision processed that never reached its recorder, and stamps that
+several images share (docs/visual_odometry.md, "Replay", for what these cost).
 
 `compare(flight_bag, replay_bag, t0_s, t1_s)` is the difference between the two bags'
 /state/odometry positions over [t0_s, t1_s) (`position_difference`: the replay interpolated
