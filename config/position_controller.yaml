@@ -110,6 +110,8 @@ position_controller:
     failsafe:
       # odometry older than this is stale [s] (range 0.005 .. inf)
       odometry_timeout_s: 0.1
+      # odometry stamped further ahead of the node clock than this means a broken clock (treated as stale); a smaller lead is the clock arriving late (a /clock subscriber starved on a loaded machine), the data being fresh [s] (range 0.0 .. inf)
+      max_odometry_lead_s: 0.5
       # level hover-thrust hold before descending [s] (range 0.0 .. inf)
       hold_s: 1.0
       # descent thrust / hover thrust (range 0.5 .. 1.0)

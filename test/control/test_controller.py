@@ -185,6 +185,18 @@ def test_future_stamped_odometry_is_not_fresh() -> None:
     assert f.ctrl.phase is Phase.FAILSAFE  # a broken clock never keeps the vehicle "fresh"
 
 
+@pytest.mark.parametrize("lead_s, fresh", [(0.0, True), (0.15, True), (0.45, True),
+                                            (0.55, False), (-0.09, True), (-0.11, False)])
+def test_odometry_ahead_of_a_late_clock_is_fresh_up_to_the_lead_limit(
+        lead_s: float, fresh: bool) -> None:
+    """A /clock that arrives late (a starved subscriber in a loaded container) puts fresh
+    odometry ahead of the node clock: no failsafe for that; beyond max_odometry_lead_s
+    (0.5 s) it is a broken clock; older than odometry_timeout_s (0.1 s) it is stale."""
+    ctrl = make()
+    ctrl.update_state(State.from_arrays(10.0 + lead_s, (0, 0, 1.0), (0, 0, 0), (0, 0, 0, 1)))
+    assert ctrl.odometry_fresh(10.0) is fresh
+
+
 def test_non_finite_inputs_are_refused() -> None:
     with pytest.raises(StateError, match="non-finite"):
         State.from_arrays(0.0, (0, math.nan, 0), (0, 0, 0), (0, 0, 0, 1))

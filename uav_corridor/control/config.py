@@ -64,6 +64,10 @@ class MissionConfig:
 class FailsafeConfig:
     odometry_timeout_s: float = param(0.1, "odometry older than this is stale", min=0.005,
                                       unit="s")
+    max_odometry_lead_s: float = param(
+        0.5, "odometry stamped further ahead of the node clock than this means a broken clock "
+        "(treated as stale); a smaller lead is the clock arriving late (a /clock subscriber "
+        "starved on a loaded machine), the data being fresh", min=0.0, unit="s")
     hold_s: float = param(1.0, "level hover-thrust hold before descending", min=0.0,
                           unit="s")
     descent_thrust_ratio: float = param(0.92, "descent thrust / hover thrust", min=0.5,

@@ -119,13 +119,12 @@ class PositionController(ControllerRequests):
         return self.takeoff_guard.aborts
 
     def odometry_fresh(self, now_s: float) -> bool:
-        """The latest odometry is at most `odometry_timeout_s` old - and no more than that
-        ahead of our clock: a stamp from the future is a broken clock, not fresh data."""
+        """The latest odometry is at most `odometry_timeout_s` old, and no more than
+        `max_odometry_lead_s` ahead of our clock (further: a broken clock, not fresh data)."""
         if self.state is None:
             return False
-        age = now_s - self.state.stamp_s
-        timeout = self.config.failsafe.odometry_timeout_s
-        return -timeout <= age <= timeout
+        fs, age = self.config.failsafe, now_s - self.state.stamp_s
+        return -fs.max_odometry_lead_s <= age <= fs.odometry_timeout_s
 
     @property
     def failsafe_start_s(self) -> float:
