@@ -137,6 +137,24 @@ def test_the_vision_only_segment_is_measured() -> None:
     assert v.closest_wall_m == pytest.approx(1.0 - 0.29, abs=1e-3)
 
 
+@pytest.mark.parametrize("hole_s, vision_only", [(0.9, False), (2.5, True)])
+def test_a_short_hole_in_the_recorded_mocap_is_no_vision_only_segment(
+        hole_s: float, vision_only: bool) -> None:
+    """Mocap all flight (100 Hz) with one hole in the corridor: a bag gap of a loaded
+    machine (0.9 s) keeps issue 9's verdict; a real hand-over (2.5 s) is a segment."""
+    from uav_corridor.mission.vision_metrics import vision_only_metrics
+
+    log = synthetic_log()
+    t = log.truth_position.t_s
+    keep = (t < 20.0) | (t >= 20.0 + hole_s)
+    log = FlightLog(**{**log.__dict__, "estimate_position": log.truth_position,
+                       "mocap_position": Series(t[keep], log.truth_position.values[keep])})
+    v = vision_only_metrics(log)
+    assert (v is not None) is vision_only
+    if v is not None:
+        assert v.start_s == pytest.approx(19.99) and v.end_s == pytest.approx(20.0 + hole_s)
+
+
 def test_the_vision_scenario_has_issue_15s_verdict(tmp_path: Path) -> None:
     log, yaw = vision_only_log(drift_m=0.5)  # 3 % of the distance: beyond the 2 %
     orientation = Series(yaw.t_s, np.column_stack([np.zeros((len(yaw), 3)),

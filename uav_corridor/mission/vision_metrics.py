@@ -29,8 +29,12 @@ import numpy as np
 
 from uav_corridor.mission.flightlog import FlightLog, Series
 
-#: a mocap silence longer than this while flying is the vision-only segment
+#: a mocap silence longer than this while flying may be the vision-only segment
 GAP_S = 0.5
+#: ... when it lasts at least this long: a hand-over to the camera is a stretch of flight;
+#: shorter silences in the record are dropouts, or gaps of the bag itself (R9: up to 0.9 s
+#: on a loaded machine, which made a mocap-everywhere flight judged as a vision-only one)
+MIN_SEGMENT_S = 2.0
 #: window after (and before) an event in which its transient is measured
 TRANSIENT_S = 2.0
 #: phases whose setpoints are the corridor plan
@@ -79,7 +83,7 @@ def segment(log: FlightLog) -> tuple[float, float] | None:
         return None
     flying = [(s.start_s, s.end_s) for s in log.phases if s.name in FLYING]
     candidates = [(float(t[i + 1] - t[i]), float(t[i]), float(t[i + 1]))
-                  for i in np.flatnonzero(np.diff(t) > GAP_S)
+                  for i in np.flatnonzero(np.diff(t) >= MIN_SEGMENT_S)
                   if any(a <= t[i] < b for a, b in flying)]
     if flying and t[-1] < flying[-1][1] - GAP_S and any(a <= t[-1] < b for a, b in flying):
         candidates.append((flying[-1][1] - float(t[-1]), float(t[-1]), math.nan))
