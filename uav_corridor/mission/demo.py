@@ -147,8 +147,13 @@ def vision_only_parameters(corridor: CorridorGeometry) -> dict[str, dict[str, An
                               "gate_sigma": 5.0,
                               "max_gap_s": 1.5, "vision_lead_s": 0.3},
         "visual_odometry_node": {"corridor.length_m": corridor.length_m},
+        # not_flying over 1.2 s instead of 0.6: the second difference of a vision height
+        # (15 Hz, cm noise, a correction now and then) is 4 x less noisy, and a vehicle that
+        # stops obeying (a deficit of about g) is still caught 0.3 s later than with mocap
+        # (a loaded run's hexa flight was stopped as "did not fly as commanded" in the corridor)
         "position_controller": {"plan.shape": "offsets", "plan.vision_offsets": False,
-                                "plan.transition_m": 2.0, "failsafe.velocity_decay_s": 0.4},
+                                "plan.transition_m": 2.0, "failsafe.velocity_decay_s": 0.4,
+                                "not_flying.window_s": 1.2},
         "mission_node": {"plan.fly_back": True, "plan.hover_end_s": 3.0},
     }
 
