@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from uav_corridor.tools.bench.graph import RunFigures, backlog_ms, bench_domain_id
+from uav_corridor.tools.bench.graph import RunFigures, backlog_ms
 
 
 def figures(latencies_ms: list[float]) -> RunFigures:
@@ -22,10 +22,6 @@ def test_backlog_is_the_growth_of_the_median_latency() -> None:
     growing = figures(list(np.linspace(5.0, 45.0, 40)))
     assert backlog_ms(growing) == pytest.approx(30.0, abs=1.0)
     assert np.isnan(backlog_ms(figures([5.0] * 4)))  # too short to say
-
-
-def test_domain_is_outside_the_test_suite_range() -> None:
-    assert 101 <= bench_domain_id() <= 200
 
 
 @pytest.mark.slow

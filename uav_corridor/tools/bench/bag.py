@@ -39,6 +39,7 @@ from uav_corridor.tools.bench.bag_frames import (
 )
 from uav_corridor.tools.bench.bag_frames import camera_source as _camera_source
 from uav_corridor.tools.bench.bag_frames import image as _image
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
 PARTS = ("all", "storage", "recorder-cpu")
 TIMING_TARGET_MS = 5.0
@@ -349,9 +350,7 @@ def run(args: argparse.Namespace) -> int:
 
     if min(args.record_s, args.image_hz, args.pose_hz, args.bag_s, args.frames) <= 0:
         raise UsageError("durations, rates and --frames must be > 0")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    # a domain of this run only, outside the test suite's 1..100 (like the other benches)
-    os.environ["ROS_DOMAIN_ID"] = str(101 + os.getpid() % 100)
+    _claim = isolate_ros_domain()  # a DDS domain of this run only, held until it returns
     with tempfile.TemporaryDirectory(prefix="bench_bag_") as tmp_dir:
         tmp = Path(tmp_dir)
         frames, info = _camera_source(args.frames)

@@ -30,6 +30,7 @@ import numpy as np
 from uav_corridor.estimation import trajectories as tr
 from uav_corridor.estimation.euroc import PoseSeries
 from uav_corridor.tools.replay_mocap import datagram
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
 TARGET_PROCESS_MS = 0.5
 TARGET_E2E_MS = 2.0
@@ -129,14 +130,12 @@ def bench_end_to_end(series: PoseSeries, seconds: float) -> tuple[np.ndarray, st
     from uav_corridor.util.net import free_udp_port
 
     latencies: list[float] = []
-    domain = 101 + os.getpid() % 100  # outside the test suite's 1..100
-    os.environ["ROS_DOMAIN_ID"] = str(domain)  # inherited by the two node processes
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = isolate_ros_domain()  # inherited by the two node processes; held until the end
     port = free_udp_port()
     procs = [NodeProcess("mocap_bridge", ["-p", f"port:={port}"]),
              NodeProcess("velocity_observer", [])]
     context = Context()
-    rclpy.init(context=context, domain_id=domain)
+    rclpy.init(context=context, domain_id=domain.domain_id)
     node = rclpy.create_node("bench_estimation", context=context)
     node.create_subscription(
         Odometry, topics.ODOMETRY,

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import tempfile
 import time
 from dataclasses import dataclass
@@ -24,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from uav_corridor.util.ros_domain import isolate_ros_domain
 
 TARGET_P99_MS = 10.0
 
@@ -53,11 +54,6 @@ class RunFigures:
     poses: int
     seconds: float
     stages: dict[str, dict[str, str]]
-
-
-def bench_domain_id() -> int:
-    """A ROS_DOMAIN_ID of this run outside the test suite's 1..100 (101..200 by pid)."""
-    return 101 + os.getpid() % 100
 
 
 def _percentiles(values: np.ndarray) -> str:
@@ -244,8 +240,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.frames < 1 or args.seconds <= 0:
         raise UsageError("--frames must be >= 1 and --seconds > 0")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(bench_domain_id())  # never a running graph's domain
+    _claim = isolate_ros_domain()  # never a running graph's domain; held until it returns
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         directory = Path(tmp) / "frames"
         camera = CameraModel.load(config_file("camera.yaml"))

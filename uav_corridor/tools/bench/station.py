@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from uav_corridor.util.ros_domain import isolate_ros_domain
+
 CONFIGS = ("processes-single", "processes-events", "composed")
 TARGETS = {"cpu": 0.35, "latency_p50_ms": 1.0, "latency_p99_ms": 3.0, "jitter_p99_ms": 1.0}
 JITTER_KEY = "timer 5 ms wall jitter_ms p99"
@@ -313,12 +315,10 @@ def run(args: argparse.Namespace) -> int:
         from uav_corridor.tools.errors import UsageError
 
         raise UsageError(f"unknown configurations {sorted(unknown)} (of {list(CONFIGS)})")
-    from uav_corridor.tools.bench.graph import bench_domain_id
 
-    # a DDS domain of this run only: another graph on this machine (a demo on domain 0, the
-    # tests' 1..100) would otherwise meet this one's nodes
-    os.environ["ROS_DOMAIN_ID"] = str(bench_domain_id())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # a DDS domain of this run only: another graph on this machine would otherwise meet
+    # this one's nodes (held until it returns)
+    _claim = isolate_ros_domain()
     root = args.out or Path(tempfile.mkdtemp(prefix="bench_station_"))
     results: dict[str, list[Flight]] = {c: [] for c in configs}
     print(f"bench station: {len(configs)} configurations x {args.repeat}, window "
